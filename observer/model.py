@@ -1,0 +1,388 @@
+r"""The analytic yo-yo model of Kojima & Iwase §II, by the projection method (Eq. 1-9).
+
+Coordinates (Eq. 1) :math:`q_a = [\theta, \theta_s, x_t, y_t, x, y]`, independent velocities
+:math:`v = [\dot\theta, \dot\theta_s, \dot x_t, \dot y_t]`. The yo-yo centre is
+:math:`p = c(\theta, \theta_s) + (x_t, y_t)` with a phase-dependent :math:`c` (Eq. 4, 7, 8), so
+:math:`\dot q_a = D v` with :math:`D = [I_4;\ \partial p/\partial v]` and Eq. (9)
+
+.. math::  D^T M D \dot v + D^T M \dot D v = D^T h
+
+is, written out, :math:`M_r \dot v = f` with
+
+.. math::
+    M_r = M_{spin} + \mathrm{diag}(0, 0, m_t, m_t) + m\, D_p^T D_p, \qquad D_p = [c_\theta, c_s, I_2]
+
+    f = h_v + D_p^T m (g_{vec} - b), \qquad b = c_{\theta\theta}\dot\theta^2
+        + 2 c_{\theta s}\dot\theta\dot\theta_s + c_{ss}\dot\theta_s^2
+
+(:math:`b = \dot D v` for the centre). :math:`M_{spin}` is
+:math:`[[J, -J], [-J, J + J_s]]` for the exact spin energy :math:`\tfrac12 J(\dot\theta -
+\dot\theta_s)^2` (θ is the spin relative to the string, DESIGN §2) or the paper's diagonal
+:math:`\mathrm{diag}(J, J_s)` (Eq. 2). Generalised forces (Eq. 3):
+:math:`h_v = [-R(\theta) e \dot\theta,\ -c \dot\theta_s,\ F_x,\ F_y - m_t g]`.
+
+Coordinates that are not free (θ_s held, hand fixed or prescribed) get their acceleration
+prescribed; the rest solve :math:`M_{FF} a_F = f_F - M_{FP} a_P`.
+
+The unwinding angle θ runs monotonically through the phases (DESIGN §2): right for
+θ < θ_b, transition for θ_b <= θ < θ_b + π (θ_t = θ - θ_b), left for θ >= θ_b + π
+(θ_l = θ - θ_b - π). The bottom is θ = θ_b + π/2.
+
+Everything here is scalar Python on purpose: the systems are 1-4 DOF, and per-call numpy overhead
+would cost more than the arithmetic (see ``yoyo bench``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+from yoyo.config import HandConfig, ModelConfig, YoyoParams
+
+__all__ = ["Phase", "Spool", "YoyoModel", "STATE_NAMES"]
+
+TWO_PI = 2.0 * math.pi
+HALF_PI = 0.5 * math.pi
+
+#: Order of the 8-vector state used by the model: q then v.
+STATE_NAMES = ("theta", "theta_s", "x_t", "y_t", "theta_dot", "theta_s_dot", "x_t_dot", "y_t_dot")
+
+
+class Phase(IntEnum):
+    """The three constraint sets of Fig. 3."""
+
+    RIGHT = 0
+    TRANSITION = 1
+    LEFT = 2
+
+
+@dataclass(frozen=True)
+class Spool:
+    r"""Geometry of the winding: R(θ), L(θ) in each phase (Eq. 5-8).
+
+    ``variant='thick'``: :math:`R = r_s - l_w\theta/2\pi`, :math:`L = r_s\theta - l_w\theta^2/4\pi`
+    on the right (so dL/dθ = R, rolling without slip); on the left the mirror
+    :math:`R = r + l_w\theta_l/2\pi`, :math:`L = l - (r\theta_l + l_w\theta_l^2/4\pi)`
+    (``left_length='mirror'``, DESIGN §2) or Eq. (7) as printed, with a minus sign inside the
+    bracket (``left_length='paper'``). ``variant='past'``: R ≡ r, L = rθ, θ_b = l/r.
+    """
+
+    r: float
+    r_s: float
+    l: float
+    l_w: float
+    theta_b: float
+    left_paper: bool = False
+
+    @classmethod
+    def from_params(cls, p: YoyoParams, variant: str = "thick", left_length: str = "mirror") -> Spool:
+        if variant == "past":
+            return cls(r=p.r, r_s=p.r, l=p.l, l_w=0.0, theta_b=p.l / p.r,
+                       left_paper=left_length == "paper")
+        return cls(r=p.r, r_s=p.r_s, l=p.l, l_w=p.l_w, theta_b=p.theta_b,
+                   left_paper=left_length == "paper")
+
+    @property
+    def theta_bottom(self) -> float:
+        """Unwinding angle at the bottom (middle of the transition) [rad]."""
+        return self.theta_b + HALF_PI
+
+    @property
+    def theta_left(self) -> float:
+        """Unwinding angle where the left phase begins [rad]."""
+        return self.theta_b + math.pi
+
+    @property
+    def theta_end(self) -> float:
+        """Unwinding angle at which the left phase has rewound all the string (L = 0) [rad]."""
+        k = self.l_w / (4.0 * math.pi)
+        if self.left_paper and k > 0.0:
+            # l - r th + k th^2 = 0, smallest positive root (if any; else never rewinds fully)
+            disc = self.r ** 2 - 4.0 * k * self.l
+            th = (self.r - math.sqrt(disc)) / (2.0 * k) if disc >= 0.0 else math.inf
+        elif k > 0.0:
+            th = (-self.r + math.sqrt(self.r ** 2 + 4.0 * k * self.l)) / (2.0 * k)
+        else:
+            th = self.l / self.r
+        return self.theta_left + th
+
+    def phase(self, theta: float) -> Phase:
+        if theta < self.theta_b:
+            return Phase.RIGHT
+        if theta < self.theta_left:
+            return Phase.TRANSITION
+        return Phase.LEFT
+
+    def length_radius(self, theta: float, phase: Phase | None = None
+                      ) -> tuple[float, float, float, float, float]:
+        """(L, R, dL/dθ, dR/dθ, d²L/dθ²) at unwinding angle θ; in the transition L = l, R = r.
+
+        ``phase`` pins the formulas of one phase (extended smoothly past its ends); by default
+        the phase is the one θ lies in.
+        """
+        k = self.l_w / TWO_PI
+        phase = self.phase(theta) if phase is None else phase
+        if phase == Phase.RIGHT:
+            R = self.r_s - k * theta
+            return self.r_s * theta - 0.5 * k * theta * theta, R, R, -k, -k
+        if phase == Phase.TRANSITION:
+            return self.l, self.r, 0.0, 0.0, 0.0
+        tl = theta - self.theta_left
+        if self.left_paper:
+            return (self.l - (self.r * tl - 0.5 * k * tl * tl), self.r + k * tl,
+                    -self.r + k * tl, k, k)
+        R = self.r + k * tl
+        return self.l - (self.r * tl + 0.5 * k * tl * tl), R, -R, k, -k
+
+    def centre(self, theta: float, theta_s: float, phase: Phase | None = None):
+        """Centre offset c from the hand and its derivatives (Eq. 4, 7, 8).
+
+        Returns the 12 floats (cx, cy, c_th x, c_th y, c_s x, c_s y, c_thth x, c_thth y,
+        c_ths x, c_ths y, c_ss x, c_ss y) and the friction lever R. ``phase`` pins one phase's
+        constraint (an integrator step must not mix phases: the accelerations jump across a
+        boundary); by default it is the phase θ lies in.
+        """
+        phase = self.phase(theta) if phase is None else phase
+        s, co = math.sin(theta_s), math.cos(theta_s)
+        ux, uy = s, -co            # unit vector down the string
+        nx, ny = co, s             # normal: du/dθ_s = n, dn/dθ_s = -u
+        if phase == Phase.TRANSITION:                           # transition, Eq. (8)
+            a = theta_s - (theta - self.theta_b)
+            Nx, Ny = math.cos(a), math.sin(a)
+            Px, Py = -Ny, Nx                                       # dN/dα
+            r, l = self.r, self.l
+            return (l * ux + r * Nx, l * uy + r * Ny,
+                    -r * Px, -r * Py,
+                    l * nx + r * Px, l * ny + r * Py,
+                    -r * Nx, -r * Ny,
+                    r * Nx, r * Ny,
+                    -l * ux - r * Nx, -l * uy - r * Ny), r
+        L, R, dL, dR, ddL = self.length_radius(theta, phase)
+        sg = 1.0 if phase == Phase.RIGHT else -1.0             # right: c = L u + R n; left: L u - R n
+        return (L * ux + sg * R * nx, L * uy + sg * R * ny,
+                dL * ux + sg * dR * nx, dL * uy + sg * dR * ny,
+                L * nx - sg * R * ux, L * ny - sg * R * uy,
+                ddL * ux, ddL * uy,
+                dL * nx - sg * dR * ux, dL * ny - sg * dR * uy,
+                -L * ux - sg * R * nx, -L * uy - sg * R * ny), R
+
+
+def _solve(A: list[list[float]], b: list[float]) -> list[float]:
+    """Gaussian elimination with partial pivoting for the tiny (1-4) systems here."""
+    n = len(b)
+    if n == 1:
+        return [b[0] / A[0][0]]
+    if n == 2:
+        a, bb, c, d = A[0][0], A[0][1], A[1][0], A[1][1]
+        det = a * d - bb * c
+        return [(d * b[0] - bb * b[1]) / det, (a * b[1] - c * b[0]) / det]
+    A = [row[:] for row in A]
+    b = b[:]
+    for i in range(n):
+        p = max(range(i, n), key=lambda k: abs(A[k][i]))
+        if p != i:
+            A[i], A[p] = A[p], A[i]
+            b[i], b[p] = b[p], b[i]
+        piv = A[i][i]
+        for k in range(i + 1, n):
+            f = A[k][i] / piv
+            if f:
+                row_k, row_i = A[k], A[i]
+                for j in range(i, n):
+                    row_k[j] -= f * row_i[j]
+                b[k] -= f * b[i]
+    x = [0.0] * n
+    for i in range(n - 1, -1, -1):
+        x[i] = (b[i] - sum(A[i][j] * x[j] for j in range(i + 1, n))) / A[i][i]
+    return x
+
+
+class YoyoModel:
+    """The analytic model: accelerations, string tension and energy for one configuration.
+
+    Parameters
+    ----------
+    params : YoyoParams
+        The yo-yo as this model believes it (``Config.model_params``).
+    model : ModelConfig
+        Variant, string angle, coupling, left-length form.
+    hand : HandConfig
+        ``fixed``: the hand is clamped; ``force``: the hand slides vertically under the holding
+        servo :math:`F_y = F_{ff} + k_p (y_0 - y_t) - k_d \\dot y_t` plus the control force
+        :attr:`u_y` (zero-order hold, set by the caller); ``prescribed``: the caller passes
+        ``hand_trajectory(t) -> (y, ẏ, ÿ)``.
+    hand_trajectory : callable, optional
+        Required for ``prescribed`` hand motion.
+    """
+
+    def __init__(self, params: YoyoParams, model: ModelConfig, hand: HandConfig,
+                 hand_trajectory=None):
+        self.params = params
+        self.spool = Spool.from_params(params, model.variant, model.left_length)
+        self.theta_s_free = model.theta_s == "free"
+        self.exact = model.coupling == "exact"
+        self.hand = hand
+        self.hand_mode = "prescribed" if hand_trajectory is not None else hand.mode
+        self.hand_trajectory = hand_trajectory
+        self.smooth_switch = model.switch == "smooth"
+        self.free = tuple([0] + ([1] if self.theta_s_free else []) + ([3] if self.hand_mode == "force" else []))
+        self.u_y = 0.0      # controller's pull beyond holding [N] (force mode only)
+        p = params
+        self._ff = (p.m + p.m_t) * p.g if hand.feedforward else 0.0
+
+    # -- inputs ---------------------------------------------------------------------------------
+
+    def hand_force(self, y_t: float, y_t_dot: float) -> float:
+        """Total vertical force on the hand slide [N]: holding servo plus the control pull."""
+        h = self.hand
+        return self._ff + h.kp * (h.y0 - y_t) - h.kd * y_t_dot + self.u_y
+
+    # -- dynamics -------------------------------------------------------------------------------
+
+    def mass_and_force(self, t: float, x, phase: Phase | None = None) -> tuple:
+        """Reduced mass matrix M_r (4x4, lists), force f (4), and centre data at state x."""
+        p = self.params
+        th, ths, _xt, yt, thd, thsd, _xtd, ytd = x
+        (cx, cy, ax, ay, sx, sy, aax, aay, asx, asy, ssx, ssy), R = self.spool.centre(th, ths, phase)
+        m = p.m
+        k = p.J if self.exact else 0.0
+        bx = aax * thd * thd + 2.0 * asx * thd * thsd + ssx * thsd * thsd
+        by = aay * thd * thd + 2.0 * asy * thd * thsd + ssy * thsd * thsd
+        gx, gy = -m * bx, -m * (p.g + by)                     # m (g_vec - b)
+        M = [[p.J + m * (ax * ax + ay * ay), -k + m * (ax * sx + ay * sy), m * ax, m * ay],
+             [0.0, k + p.J_s + m * (sx * sx + sy * sy), m * sx, m * sy],
+             [0.0, 0.0, m + p.m_t, 0.0],
+             [0.0, 0.0, 0.0, m + p.m_t]]
+        for i in range(4):
+            for j in range(i):
+                M[i][j] = M[j][i]
+        Fy = self.hand_force(yt, ytd) if self.hand_mode == "force" else 0.0
+        f = [-R * p.e * thd + ax * gx + ay * gy,
+             -p.c * thsd + sx * gx + sy * gy,
+             gx,
+             Fy - p.m_t * p.g + gy]
+        return M, f, (cx, cy, ax, ay, sx, sy, bx, by)
+
+    def prescribed_accel(self, t: float) -> list[float]:
+        a = [0.0, 0.0, 0.0, 0.0]
+        if self.hand_mode == "prescribed":
+            a[3] = self.hand_trajectory(t)[2]
+        return a
+
+    def accelerations(self, t: float, x, phase: Phase | None = None) -> tuple[list[float], float]:
+        """(v̇ as 4 floats, string tension [N]) at time t and state x (8 floats).
+
+        ``phase`` pins the constraint set (default: the phase θ lies in)."""
+        M, f, (cx, cy, ax, ay, sx, sy, bx, by) = self.mass_and_force(t, x, phase)
+        a = self.prescribed_accel(t)
+        free = self.free
+        rhs = [f[i] - sum(M[i][j] * a[j] for j in range(4) if j not in free) for i in free]
+        sol = _solve([[M[i][j] for j in free] for i in free], rhs)
+        for i, val in zip(free, sol):
+            a[i] = val
+        # force of the string on the yo-yo: m (p_ddot - g_vec); tension is its component
+        # pointing up the string (towards the hand), -u = (-sin θ_s, cos θ_s).
+        m = self.params.m
+        px = ax * a[0] + sx * a[1] + a[2] + bx
+        py = ay * a[0] + sy * a[1] + a[3] + by
+        ths = x[1]
+        tension = m * (py + self.params.g) * math.cos(ths) - m * px * math.sin(ths)
+        return a, tension
+
+    def deriv(self, t: float, x, phase: Phase | None = None) -> list[float]:
+        """dx/dt for the 8-vector state (q, v)."""
+        a, _ = self.accelerations(t, x, phase)
+        return [x[4], x[5], x[6], x[7], a[0], a[1], a[2], a[3]]
+
+    # -- observables ----------------------------------------------------------------------------
+
+    def centre_position(self, x) -> tuple[float, float]:
+        """Yo-yo centre (x, y) in the world [m]."""
+        c = self.spool.centre(x[0], x[1])[0]
+        return c[0] + x[2], c[1] + x[3]
+
+    def energy(self, x) -> float:
+        """Total mechanical energy [J]: kinetic + gravity (+ servo spring in force mode)."""
+        p = self.params
+        M, _, _ = self.mass_and_force(0.0, x)
+        v = x[4:8]
+        T = 0.5 * sum(v[i] * M[i][j] * v[j] for i in range(4) for j in range(4))
+        _, yc = self.centre_position(x)
+        V = p.m * p.g * yc + p.m_t * p.g * x[3]
+        if self.hand_mode == "force":
+            h = self.hand
+            V += 0.5 * h.kp * (x[3] - h.y0) ** 2 - self._ff * x[3]
+        return T + V
+
+    def spin_energy(self, x) -> float:
+        """E = J θ̇² / 2, the energy of the controller (paper §IV) [J]."""
+        return 0.5 * self.params.J * x[4] ** 2
+
+    # -- state ----------------------------------------------------------------------------------
+
+    def initial_state(self, theta: float = 0.0, theta_dot: float = 0.0) -> list[float]:
+        """Fully wound (θ = 0) at rest, hand at its rest height, string vertical."""
+        h = self.hand
+        y0 = h.y0
+        yd0 = 0.0
+        if self.hand_mode == "prescribed":
+            y0, yd0, _ = self.hand_trajectory(0.0)
+        return [theta, 0.0, h.x0, y0, theta_dot, 0.0, 0.0, yd0]
+
+    def switch_velocity(self, t: float, x_before, theta_new: float) -> list[float]:
+        """Velocity after crossing a phase boundary (the centre's velocity map has a kink there).
+
+        ``smooth`` (default): the limit of a spool whose radius change ends smoothly over a
+        vanishing angle. Over that vanishing interval only the θ-direction sees an unbounded
+        force, so the momenta of the other free coordinates are conserved, and with no
+        dissipation the Jacobi energy T2 - T0 is conserved too; θ̇ keeps its sign. ``continuous``:
+        v is kept as it is (DESIGN §2 says the kink is O(l_w / 2π); this loses or gains
+        ~2e-5 of the kinetic energy per switch).
+        """
+        x_new = list(x_before)
+        x_new[0] = theta_new
+        if not self.smooth_switch:
+            return x_new
+        free = self.free
+        Mb, _, _ = self.mass_and_force(t, x_before)
+        Ma, _, _ = self.mass_and_force(t, x_new)
+        v = list(x_before[4:8])
+        pres = [j for j in range(4) if j not in free]
+
+        def parts(M, vf):
+            # T2 - T0 over the free velocities vf with the prescribed ones fixed; momenta p_F
+            full = v[:]
+            for i, val in zip(free, vf):
+                full[i] = val
+            pF = [sum(M[i][j] * full[j] for j in range(4)) for i in free]
+            T2 = 0.5 * sum(full[i] * M[i][j] * full[j] for i in free for j in free)
+            T0 = 0.5 * sum(full[i] * M[i][j] * full[j] for i in pres for j in pres)
+            return pF, T2 - T0
+
+        pF_b, h_b = parts(Mb, [v[i] for i in free])
+        # v_F = v0 + s w with (Ma_FF v_F + Ma_FP v_P)_j = pF_b_j for j != θ, w = Ma_FF^-1 e_θ.
+        MFF = [[Ma[i][j] for j in free] for i in free]
+        rhs = [pF_b[k] - sum(Ma[i][j] * v[j] for j in pres) for k, i in enumerate(free)]
+        rhs[0] = 0.0
+        v0 = _solve(MFF, rhs)
+        w = _solve(MFF, [1.0] + [0.0] * (len(free) - 1))
+        T0 = 0.5 * sum(v[i] * Ma[i][j] * v[j] for i in pres for j in pres)
+        # T2(v0 + s w) - T0 = h_b: quadratic in s (MFF w = e_θ so w^T MFF w = w_θ, v0^T MFF w = v0_θ)
+        qa = 0.5 * w[0]
+        qb = v0[0]
+        qc = 0.5 * sum(v0[a] * MFF[a][b] * v0[b] for a in range(len(free)) for b in range(len(free))) \
+            - T0 - h_b
+        disc = qb * qb - 4.0 * qa * qc
+        if disc < 0.0:          # cannot happen for a positive-definite M; keep v as a fallback
+            return x_new
+        sq = math.sqrt(disc)
+        roots = ((-qb + sq) / (2 * qa), (-qb - sq) / (2 * qa))
+        best = None
+        for s in roots:
+            vf = [v0[a] + s * w[a] for a in range(len(free))]
+            if best is None or abs(vf[0] - v[0]) < abs(best[0] - v[0]):
+                best = vf
+        for i, val in zip(free, best):
+            x_new[4 + i] = val
+        return x_new

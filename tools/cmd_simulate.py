@@ -1,0 +1,81 @@
+"""``yoyo simulate``: open-loop run, hand held fixed, from fully wound at rest (DESIGN §5)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from yoyo.config import Config
+from yoyo.tools.cli import UsageError, positive_float, write_atomic
+
+HELP = "open-loop run (hand held fixed) of the analytic model or the MuJoCo plant"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--plant", choices=("analytic", "mujoco"), default="analytic",
+                   help="which yo-yo to run (default: analytic)")
+    p.add_argument("--duration", type=positive_float("--duration"), default=6.0,
+                   metavar="S", help="simulated time [s] (default 6)")
+    p.add_argument("--method", default=None,
+                   help="analytic integrator: rk4 or a solve_ivp method (default: rk4 with theta_s "
+                        "held, Radau with theta_s free)")
+    p.add_argument("--csv", metavar="PATH", help="also write the sampled trajectory as CSV")
+
+
+def analytic_trajectory(cfg: Config, duration: float, method: str | None = None):
+    """The analytic model's open-loop run for this config (hand clamped at hand.y0)."""
+    from dataclasses import replace
+
+    from yoyo.observer.model import YoyoModel
+    from yoyo.observer.simulate import simulate
+
+    model = YoyoModel(cfg.model_params, cfg.model, replace(cfg.hand, mode="fixed"))
+    return model, simulate(model, duration, method=method, dt=cfg.model.dt)
+
+
+def trajectory_csv(tr) -> str:
+    """CSV text of a Trajectory: time, state, phase, tension, centre (SI units)."""
+    from yoyo.observer.model import STATE_NAMES
+
+    cols = np.column_stack([tr.t, tr.x, tr.phase, tr.tension, tr.centre])
+    header = ",".join(["t"] + list(STATE_NAMES) + ["phase", "tension", "x", "y"])
+    lines = [header] + [",".join(f"{v:.10g}" for v in row) for row in cols]
+    return "\n".join(lines) + "\n"
+
+
+def print_summary(result: dict) -> None:
+    b, a = result["bottoms"], result["apexes"]
+    print(f"{result['plant']} plant, {result['duration']:g} s: status {result['status']}"
+          + (f" ({result['reason']})" if result.get("reason") else ""))
+    print(f"  {'event':<8}{'t [s]':>10}{'theta_dot [rad/s]':>20}{'peak T [N]':>12}{'climb [m]':>11}")
+    for k, ev in enumerate(b):
+        print(f"  {'bottom':<8}{ev['t']:>10.4f}{ev['theta_dot']:>20.3f}{ev['peak_tension']:>12.4f}"
+              + ("" if k >= len(a) or a[k]["climb"] is None else f"{a[k]['climb']:>11.4f}"))
+
+
+def run(args, cfg: Config) -> dict:
+    if args.plant == "mujoco":
+        if args.method:
+            raise UsageError("--method applies to --plant analytic only")
+        from yoyo.twin.simulate import simulate_plant
+
+        result = simulate_plant(cfg, args.duration, csv_path=args.csv)
+    else:
+        model, tr = analytic_trajectory(cfg, args.duration, args.method)
+        result = {
+            "plant": "analytic",
+            "duration": args.duration,
+            "status": tr.status,
+            "reason": tr.reason,
+            "bottoms": [{"t": b["t"], "peak_tension": b["peak_tension"], "tension": b["tension"],
+                         "theta_dot": b["theta_dot"]} for b in tr.bottoms],
+            "apexes": [{"t": a["t"], "climb": a["climb"], "y": a["y"], "side": a["side"]}
+                       for a in tr.apexes],
+            "switches": tr.switches,
+            "config": {"model": cfg.to_dict()["model"], "yoyo": cfg.to_dict()["yoyo"]},
+        }
+        if args.csv:
+            write_atomic(args.csv, trajectory_csv(tr))
+    result["duration"] = args.duration
+    print_summary(result)
+    # a run that stops early is a result, not an error: exit 0 and say so in the JSON
+    return result

@@ -1,0 +1,403 @@
+"""Configuration: one frozen dataclass per section, loaded from YAML, every value checked.
+
+The shipped default is TABLE II of Kojima & Iwase (``yoyo/configs/table2.yaml``), in SI units.
+A config is built from that file (or another), then from repeatable ``--set dotted.key=value``
+overrides. Unknown keys are rejected and every value is range-checked; a bad value raises
+:class:`ConfigError` whose one-line message names the dotted key and what is allowed.
+
+Derived quantities (``r_s``, ``theta_b``) are properties of :class:`YoyoParams`, never stored.
+
+This module is a leaf: it imports nothing else from the package.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any, Callable
+
+import yaml
+
+__all__ = [
+    "ConfigError",
+    "YoyoParams",
+    "ModelConfig",
+    "HandConfig",
+    "PlantConfig",
+    "SensorConfig",
+    "ObserverConfig",
+    "ControlConfig",
+    "RunConfig",
+    "Config",
+    "load_config",
+    "default_config_path",
+    "parse_override",
+]
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, unknown or out of range (one-line message)."""
+
+
+# ----------------------------------------------------------------------------------------------
+# Validators: each returns the checked (possibly converted) value or raises ConfigError naming key.
+
+
+def _number(key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{key}: expected a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{key}: expected a finite number, got {value!r}")
+    return value
+
+
+def _range(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+           hi_open: bool = False) -> Callable[[str, Any], float]:
+    def check(key: str, value: Any) -> float:
+        v = _number(key, value)
+        bad = (lo is not None and (v < lo or (lo_open and v == lo))) or (
+            hi is not None and (v > hi or (hi_open and v == hi)))
+        if bad:
+            left = "(" if lo_open else "["
+            right = ")" if hi_open else "]"
+            lo_s = "-inf" if lo is None else f"{lo:g}"
+            hi_s = "inf" if hi is None else f"{hi:g}"
+            raise ConfigError(f"{key}: {v:g} is out of range, allowed {left}{lo_s}, {hi_s}{right}")
+        return v
+    check.__doc__ = f"range {lo}..{hi}"
+    return check
+
+
+positive = _range(0.0, lo_open=True)
+nonnegative = _range(0.0)
+
+
+def _integer(lo: int, hi: int | None = None) -> Callable[[str, Any], int]:
+    def check(key: str, value: Any) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key}: expected an integer, got {value!r}")
+        if value < lo or (hi is not None and value > hi):
+            raise ConfigError(f"{key}: {value} is out of range, allowed {lo}..{hi or 'inf'}")
+        return value
+    return check
+
+
+def _choice(*options: str) -> Callable[[str, Any], str]:
+    def check(key: str, value: Any) -> str:
+        if value not in options:
+            raise ConfigError(f"{key}: {value!r} is not allowed, choose one of {', '.join(options)}")
+        return value
+    return check
+
+
+def _optional(inner: Callable[[str, Any], Any]) -> Callable[[str, Any], Any]:
+    def check(key: str, value: Any) -> Any:
+        return None if value is None else inner(key, value)
+    return check
+
+
+def _number_list(min_len: int = 1, max_len: int | None = None) -> Callable[[str, Any], tuple]:
+    def check(key: str, value: Any) -> tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{key}: expected a list of numbers, got {value!r}")
+        if len(value) < min_len or (max_len is not None and len(value) > max_len):
+            raise ConfigError(f"{key}: expected {min_len}..{max_len or 'any'} numbers, got {len(value)}")
+        return tuple(_number(f"{key}[{i}]", v) for i, v in enumerate(value))
+    return check
+
+
+def _boolean(key: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{key}: expected true or false, got {value!r}")
+    return value
+
+
+def _check(fn: Callable[[str, Any], Any], default: Any, doc: str) -> Any:
+    """A dataclass field with a validator and a one-line description (units!)."""
+    return field(default=default, metadata={"check": fn, "doc": doc})
+
+
+# ----------------------------------------------------------------------------------------------
+# Sections
+
+
+@dataclass(frozen=True)
+class YoyoParams:
+    """The physical yo-yo, TABLE II of the paper (SI units).
+
+    ``r_s`` and ``theta_b`` are derived so that the fully unwound string has exactly length l
+    when the radius has come down to r (DESIGN §2).
+    """
+
+    m: float = _check(positive, 0.052, "yo-yo mass [kg]")
+    m_t: float = _check(positive, 52e-6, "fingertip (hand) mass [kg]; TABLE II prints 52 mg")
+    r: float = _check(positive, 0.010, "axle radius with no string wound [m]")
+    l: float = _check(positive, 0.09364, "string length [m]")
+    l_w: float = _check(nonnegative, 0.001, "string diameter (thickness) [m]")
+    J: float = _check(positive, 6e-5, "spin moment of inertia of the yo-yo [kg m^2]")
+    J_s: float = _check(nonnegative, 1e-7, "string-angle moment of inertia [kg m^2] "
+                        "(not in TABLE II; small positive value regularises theta_s near full wind)")
+    e: float = _check(nonnegative, 0.00065, "spin friction, torque -R(theta) e theta_dot [N s/rad]")
+    c: float = _check(nonnegative, 0.1, "string-swing friction, torque -c theta_s_dot [N m s/rad]")
+    g: float = _check(positive, 9.81, "gravitational acceleration [m/s^2]")
+
+    @property
+    def r_s(self) -> float:
+        """Fully wound radius [m]: r_s = sqrt(r^2 + l l_w / pi), so that L(theta_b) = l."""
+        return math.sqrt(self.r ** 2 + self.l * self.l_w / math.pi)
+
+    @property
+    def theta_b(self) -> float:
+        """Unwinding angle at which the string is fully unwound [rad].
+
+        2 pi (r_s - r) / l_w, written as 2 l / (r_s + r) so that l_w -> 0 gives l / r.
+        """
+        return 2.0 * self.l / (self.r_s + self.r)
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """The analytic projection-method model (paper §II) and what it believes."""
+
+    variant: str = _check(_choice("thick", "past"), "thick",
+                          "thick: R(theta), L(theta) follow the winding; past: R = r, L = r theta")
+    theta_s: str = _check(_choice("free", "held"), "free", "string angle free, or held at 0")
+    coupling: str = _check(_choice("exact", "paper"), "exact",
+                           "exact: spin energy J(th_dot - th_s_dot)^2/2; paper: diagonal M (Eq. 2)")
+    left_length: str = _check(_choice("mirror", "paper"), "mirror",
+                              "mirror: corrected L(theta_l); paper: Eq. (7) as printed")
+    switch: str = _check(_choice("smooth", "continuous"), "smooth",
+                         "velocity at phase switches: smooth (limit of a smooth spool: energy and "
+                         "the other momenta conserved) or continuous (v kept as is)")
+    dt: float = _check(_range(1e-6, 0.01), 5e-4, "fixed step of the model's propagation [s]")
+    params: dict = field(default_factory=dict, metadata={
+        "check": None, "doc": "model.params.<name>: yoyo.* values the model believes (mismatch)"})
+
+
+@dataclass(frozen=True)
+class HandConfig:
+    """The robot hand: a vertical slide of mass m_t at x_t, held by a PD servo (DESIGN §4)."""
+
+    mode: str = _check(_choice("fixed", "force"), "fixed",
+                       "fixed: hand clamped at y0; force: slide driven by servo + control force")
+    x0: float = _check(_range(-10, 10), 0.0, "hand x position [m]")
+    y0: float = _check(_range(-10, 10), 0.0, "hand rest height and servo reference [m]")
+    kp: float = _check(positive, 2000.0, "holding servo stiffness [N/m]")
+    kd: float = _check(nonnegative, 20.0, "holding servo damping [N s/m]")
+    feedforward: bool = _check(_boolean, True,
+                               "servo adds the static weight (m + m_t) g, as a robot would")
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """The MuJoCo plant's extra effects (issue 3); each one a knob."""
+
+    preset: str = _check(_choice("full", "analytic-equivalent"), "full",
+                         "full: every effect on; analytic-equivalent: every effect off")
+    swing: str = _check(_choice("held", "planar", "spatial"), "planar", "string swing freedom")
+    timestep: float = _check(_range(1e-6, 0.01), 2.5e-4, "MuJoCo timestep [s]")
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """The force sensor at the hand (applied on top of the simulated string tension)."""
+
+    rate: float = _check(_range(1.0, 1e6), 1000.0, "sampling rate [Hz]")
+    noise: float = _check(nonnegative, 0.005, "white noise standard deviation [N]")
+    bias: float = _check(_range(-10, 10), 0.0, "constant bias [N]")
+    lowpass: float = _check(nonnegative, 0.0, "first-order low-pass cut-off [Hz] (0: off)")
+    delay: float = _check(_range(0.0, 1.0), 0.0, "transport delay [s]")
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """The impulsive Luenberger observer (paper §III)."""
+
+    poles: tuple = _check(_number_list(1, 4), (0.2, 0.3), "eigenvalues placed for Phi - L C Phi")
+    partitions: int = _check(_integer(1, 10000), 20, "n, partitions of the interval (Eq. 21)")
+    measurement: str = _check(_choice("timing", "timing+impulse"), "timing",
+                              "what each bottom event measures")
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """The energy controller (paper §IV, Eq. 23-25)."""
+
+    alpha0: float = _check(nonnegative, 30.0, "alpha_0 of Eq. (25)")
+    kp: float = _check(nonnegative, 30.0, "K_p of Eq. (25)")
+    ki: float = _check(nonnegative, 0.1, "K_i of Eq. (25)")
+    kd: float = _check(nonnegative, 5.0, "K_d of Eq. (25)")
+    max_force: float = _check(positive, 5.0, "bound on the controller's pull |F_y| [N]")
+    E_d: float | None = _check(_optional(positive), None,
+                               "target spin energy [J]; null: the energy at the first bottom")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """The closed-loop run."""
+
+    seed: int = _check(_integer(0), 0, "seed of every random generator")
+    control_rate: float = _check(_range(1.0, 1e5), 1000.0, "controller/observer rate [Hz]")
+
+
+_SECTIONS = {
+    "yoyo": YoyoParams,
+    "model": ModelConfig,
+    "hand": HandConfig,
+    "plant": PlantConfig,
+    "sensor": SensorConfig,
+    "observer": ObserverConfig,
+    "control": ControlConfig,
+    "run": RunConfig,
+}
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole configuration: one frozen dataclass per section."""
+
+    yoyo: YoyoParams = field(default_factory=YoyoParams)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    hand: HandConfig = field(default_factory=HandConfig)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    observer: ObserverConfig = field(default_factory=ObserverConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+    @property
+    def model_params(self) -> YoyoParams:
+        """The yo-yo as the analytic model believes it: ``yoyo`` with ``model.params`` applied."""
+        return replace(self.yoyo, **self.model.params) if self.model.params else self.yoyo
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def with_overrides(self, overrides: list[str] | dict) -> "Config":
+        """A new config with ``dotted.key=value`` strings (or a {dotted.key: value} dict) applied."""
+        data = self.to_dict()
+        items = overrides.items() if isinstance(overrides, dict) else map(parse_override, overrides)
+        for key, value in items:
+            _set_dotted(data, key, value)
+        return _build(data)
+
+
+# ----------------------------------------------------------------------------------------------
+# Loading
+
+
+def default_config_path() -> Path:
+    """The shipped TABLE II config."""
+    return Path(str(resources.files("yoyo") / "configs" / "table2.yaml"))
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Split ``dotted.key=value``; the value is read as YAML (numbers, lists, null, strings)."""
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected dotted.key=value")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    if not key:
+        raise ConfigError(f"--set {text!r}: the key is empty")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError:
+        value = raw
+    return key, value
+
+
+def _set_dotted(data: dict, key: str, value: Any) -> None:
+    parts = key.split(".")
+    if parts[0] not in _SECTIONS:
+        raise ConfigError(f"{key}: unknown section {parts[0]!r}, allowed {', '.join(_SECTIONS)}")
+    node = data
+    for i, part in enumerate(parts[:-1]):
+        if not isinstance(node.get(part), dict):
+            raise ConfigError(f"{key}: {'.'.join(parts[:i + 1])} is not a section")
+        node = node[part]
+    if len(parts) == 1:
+        raise ConfigError(f"{key}: name a key inside the section, e.g. {key}.<name>=value")
+    node[parts[-1]] = value
+
+
+def _build_section(cls: type, name: str, raw: Any) -> Any:
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{name}: expected a mapping of keys, got {raw!r}")
+    known = {f.name: f for f in fields(cls)}
+    unknown = sorted(set(raw) - set(known))
+    if unknown:
+        raise ConfigError(f"{name}.{unknown[0]}: unknown key, allowed {', '.join(known)}")
+    values = {}
+    for key, value in raw.items():
+        check = known[key].metadata.get("check")
+        values[key] = check(f"{name}.{key}", value) if check else value
+    return cls(**values)
+
+
+def _build(data: Any) -> Config:
+    if not isinstance(data, dict):
+        raise ConfigError(f"config: expected a mapping of sections, got {type(data).__name__}")
+    unknown = sorted(set(data) - set(_SECTIONS))
+    if unknown:
+        raise ConfigError(f"{unknown[0]}: unknown section, allowed {', '.join(_SECTIONS)}")
+    sections = {name: _build_section(cls, name, data.get(name)) for name, cls in _SECTIONS.items()}
+    params = sections["model"].params
+    if not isinstance(params, dict):
+        raise ConfigError(f"model.params: expected a mapping of yoyo.* keys, got {params!r}")
+    checked = _build_section(YoyoParams, "model.params", params)
+    sections["model"] = replace(sections["model"],
+                                params={k: getattr(checked, k) for k in params})
+    cfg = Config(**sections)
+    _check_consistency(cfg)
+    return cfg
+
+
+def _check_consistency(cfg: Config) -> None:
+    for prefix, p in (("yoyo", cfg.yoyo), ("model.params", cfg.model_params)):
+        if p.l_w >= 2 * p.r:
+            raise ConfigError(f"{prefix}.l_w: {p.l_w:g} m must be smaller than the axle "
+                              f"diameter 2 r = {2 * p.r:g} m")
+    if cfg.sensor.delay * cfg.sensor.rate > 1e5:
+        raise ConfigError("sensor.delay: too many samples of delay at sensor.rate, allowed <= 1e5")
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> Config:
+    """Load a YAML config (default: TABLE II) and apply ``dotted.key=value`` overrides.
+
+    Raises
+    ------
+    ConfigError
+        With a one-line message naming the file or dotted key and what is allowed.
+    """
+    path = Path(path) if path is not None else default_config_path()
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"--config {path}: cannot read ({exc.strerror or exc})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ConfigError(f"--config {path}: not valid YAML{where}") from None
+    data = {} if data is None else data
+    if not isinstance(data, dict):
+        raise ConfigError(f"--config {path}: expected a mapping of sections at the top level")
+    cfg = _build(data)
+    return cfg.with_overrides(overrides) if overrides else cfg
+
+
+def describe_keys() -> list[tuple[str, Any, str]]:
+    """(dotted key, default, description) for every key: used by the README and ``yoyo config``."""
+    rows = []
+    for name, cls in _SECTIONS.items():
+        for f in fields(cls):
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            rows.append((f"{name}.{f.name}", default, f.metadata.get("doc", "")))
+    return rows

@@ -1,0 +1,23 @@
+# TABLE II of Kojima & Iwase, "Yo-yo Motion Control based on Impulsive Luenberger Observer",
+# in SI units. Every key is documented in the README ("Config keys"); anything not set here takes
+# the default in yoyo/config.py.
+yoyo:
+  m: 0.052          # kg        52.0 g
+  m_t: 52.0e-6      # kg        52.0 mg as printed (52 g is `--set yoyo.m_t=0.052`)
+  r: 0.010          # m         10.0 mm
+  l: 0.09364        # m         93.64 mm
+  l_w: 0.001        # m         1.0 mm
+  J: 6.0e-5         # kg m^2
+  e: 0.00065        # N s/rad   spin friction, torque -R(theta) e theta_dot
+  c: 0.1            # N m s/rad string-swing friction
+  g: 9.81           # m/s^2
+model:
+  variant: thick
+  theta_s: free
+  coupling: exact
+  left_length: mirror
+control:            # the paper's gains (§V-B)
+  alpha0: 30.0
+  kp: 30.0
+  ki: 0.1
+  kd: 5.0
