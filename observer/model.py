@@ -226,7 +226,8 @@ class YoyoModel:
         self.hand_mode = "prescribed" if hand_trajectory is not None else hand.mode
         self.hand_trajectory = hand_trajectory
         self.smooth_switch = model.switch == "smooth"
-        self.free = tuple([0] + ([1] if self.theta_s_free else []) + ([3] if self.hand_mode == "force" else []))
+        self.free = tuple([0] + ([1] if self.theta_s_free else [])
+                          + ([3] if self.hand_mode == "force" else []))
         self.u_y = 0.0      # controller's pull beyond holding [N] (force mode only)
         p = params
         self._ff = (p.m + p.m_t) * p.g if hand.feedforward else 0.0

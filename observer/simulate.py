@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 
 from yoyo.observer.model import Phase, YoyoModel
 
-__all__ = ["Trajectory", "simulate", "default_method"]
+__all__ = ["Trajectory", "simulate", "default_method", "rk4_advance"]
 
 
 @dataclass
@@ -204,35 +204,51 @@ def _rk4(model, t, x, h, k1, phase):
     return [x[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) for i in range(8)]
 
 
-def _simulate_rk4(model: YoyoModel, x, t0, duration, dt, record_every) -> Trajectory:
+def rk4_advance(model: YoyoModel, t: float, x, k, h: float):
+    """Advance one RK4 step of at most ``h`` without straddling a phase boundary.
+
+    If the full step would cross a boundary, the step is shortened to land on it (secant, then
+    Newton on θ with θ̇), the switch velocity reset is applied and the state is moved just across.
+
+    Returns
+    -------
+    (h_taken, x_new, k_new, tension, switch)
+        ``k_new`` is dx/dt at the new state (reused as the next step's first stage),
+        ``switch`` is None or ``(before, after, boundary, direction, x_minus)``: the phases,
+        the boundary angle, ±1, and the state landed on the boundary before the reset.
+    """
     spool = model.spool
+    phase = spool.phase(x[0])
+    x1 = _rk4(model, t, x, h, k, phase)
+    boundary = _boundary_between(spool, x[0], x1[0])
+    if boundary is None:
+        k1, ten = _accel(model, t + h, x1)
+        return h, x1, k1, ten, None
+    hs = h * (boundary - x[0]) / (x1[0] - x[0])
+    xs = _rk4(model, t, x, hs, k, phase)
+    for _ in range(6):
+        if abs(xs[0] - boundary) < 1e-13 or xs[4] == 0.0:
+            break
+        hs -= (xs[0] - boundary) / xs[4]
+        xs = _rk4(model, t, x, hs, k, phase)
+    direction = 1.0 if x1[0] > x[0] else -1.0
+    xs[0] = boundary - direction * 1e-12
+    x_new = model.switch_velocity(t + hs, xs, boundary + direction * 1e-12)
+    k1, ten = _accel(model, t + hs, x_new)
+    return hs, x_new, k1, ten, (phase, spool.phase(x_new[0]), boundary, direction, xs)
+
+
+def _simulate_rk4(model: YoyoModel, x, t0, duration, dt, record_every) -> Trajectory:
     rec = _Recorder(model)
     t, t_end = t0, t0 + duration
     k, ten = _accel(model, t, x)
     rec.sample(t, x, ten)
     n = 0
     while t < t_end - 1e-12:
-        h = min(dt, t_end - t)
-        phase = spool.phase(x[0])
-        x1 = _rk4(model, t, x, h, k, phase)
-        boundary = _boundary_between(spool, x[0], x1[0])
-        if boundary is not None:
-            # re-step exactly onto the boundary (secant on θ, then Newton with θ̇)
-            hs = h * (boundary - x[0]) / (x1[0] - x[0])
-            xs = _rk4(model, t, x, hs, k, phase)
-            for _ in range(6):
-                if abs(xs[0] - boundary) < 1e-13 or xs[4] == 0.0:
-                    break
-                hs -= (xs[0] - boundary) / xs[4]
-                xs = _rk4(model, t, x, hs, k, phase)
-            before, direction = spool.phase(x[0]), (1.0 if x1[0] > x[0] else -1.0)
-            xs[0] = boundary - direction * 1e-12
-            x_switched = model.switch_velocity(t + hs, xs, boundary + direction * 1e-12)
-            h, x1 = hs, x_switched
-            k1n, ten = _accel(model, t + h, x1)
-            rec.switch(t + h, x1, before, spool.phase(x1[0]))
+        h, x1, k1n, ten, switch = rk4_advance(model, t, x, k, min(dt, t_end - t))
+        if switch is not None:
+            rec.switch(t + h, x1, switch[0], switch[1])
         else:
-            k1n, ten = _accel(model, t + h, x1)
             _scan_step(model, rec, t, x, x1, k, k1n, h)
         t, x, k = t + h, x1, k1n
         n += 1
@@ -275,9 +291,9 @@ def _simulate_ivp(model: YoyoModel, x, t0, duration, method, rtol, atol) -> Traj
     rec.sample(t, x, ten)
     while t < t_end - 1e-12:
         phase = spool.phase(x[0])
-        lo = 0.0 if phase == Phase.RIGHT else (spool.theta_b if phase == Phase.TRANSITION else spool.theta_left)
-        hi = spool.theta_b if phase == Phase.RIGHT else (spool.theta_left if phase == Phase.TRANSITION
-                                                          else spool.theta_end)
+        lo, hi = {Phase.RIGHT: (0.0, spool.theta_b),
+                  Phase.TRANSITION: (spool.theta_b, spool.theta_left),
+                  Phase.LEFT: (spool.theta_left, spool.theta_end)}[phase]
 
         def ev_lo(t, y, lo=lo):
             return y[0] - lo
@@ -293,7 +309,8 @@ def _simulate_ivp(model: YoyoModel, x, t0, duration, method, rtol, atol) -> Traj
         sol = solve_ivp(fun, (t, t_end), x, method=method, rtol=rtol, atol=atol, events=events)
         if not sol.success:
             return _finish_ivp(rec, sol, "failed", f"integrator: {sol.message}")
-        for i in range(1, sol.t.size):
+        last = sol.t.size - (1 if sol.status == 1 else 0)     # a switch is recorded after reset
+        for i in range(1, last):
             y = sol.y[:, i]
             rec.sample(sol.t[i], y, _accel(model, sol.t[i], y)[1])
         if phase == Phase.TRANSITION and sol.t_events[3].size:
@@ -316,6 +333,7 @@ def _simulate_ivp(model: YoyoModel, x, t0, duration, method, rtol, atol) -> Traj
             x[0] = boundary - direction * 1e-12
             x = model.switch_velocity(t, x, boundary + direction * 1e-12)
             rec.switch(t, x, before, spool.phase(x[0]))
+            rec.sample(t, x, _accel(model, t, x)[1])
     return rec.finish("ok", "")
 
 
