@@ -197,9 +197,35 @@ class PlantConfig:
     """The MuJoCo plant's extra effects (issue 3); each one a knob."""
 
     preset: str = _check(_choice("full", "analytic-equivalent"), "full",
-                         "full: every effect on; analytic-equivalent: every effect off")
-    swing: str = _check(_choice("held", "planar", "spatial"), "planar", "string swing freedom")
+                         "full: the effects below with their values; analytic-equivalent: every "
+                         "extra effect off whatever its value (inextensible, no twist, no wobble, "
+                         "no Coulomb friction, no contact, no mass offset; swing at most planar)")
+    swing: str = _check(_choice("held", "planar", "spatial"), "planar",
+                        "string swing: held at 0, free in the plane, or free in 3D (spatial)")
     timestep: float = _check(_range(1e-6, 0.01), 2.5e-4, "MuJoCo timestep [s]")
+    string_stiffness: float = _check(_range(0.0), 2000.0,
+                                     "tension-only elastic string stiffness [N/m] (0: inextensible)")
+    string_damping: float = _check(nonnegative, 0.5, "elastic string damping [N s/m]")
+    twist_stiffness: float = _check(nonnegative, 2e-4,
+                                    "string torsion stiffness about its axis [N m/rad] (0: no twist DOF)")
+    twist_damping: float = _check(nonnegative, 2e-6, "string torsion damping [N m s/rad]")
+    twist_coupling: float = _check(_range(0.0, 1.0), 0.2,
+                                   "fraction of the axle friction torque that twists the string [-]")
+    wobble_stiffness: float = _check(nonnegative, 5e-3,
+                                     "tilt stiffness of the spin axis [N m/rad] (0: no wobble DOF)")
+    wobble_damping: float = _check(nonnegative, 1e-5, "tilt damping of the spin axis [N m s/rad]")
+    transverse_inertia: float = _check(_range(0.05, 2.0), 0.6,
+                                       "transverse moment of inertia of the yo-yo / J [-]")
+    coulomb_friction: float = _check(nonnegative, 2e-5,
+                                     "Coulomb axle friction torque on the spin [N m] (0: off)")
+    hand_contact: bool = _check(_boolean, True,
+                                "discs collide with the hand pad when the yo-yo over-climbs")
+    mass_offset: float = _check(_range(0.0, 0.01), 2e-4,
+                                "centre of mass offset from the spin axis [m]")
+    initial_tilt: float = _check(_range(-0.5, 0.5), 0.02,
+                                 "initial tilt of the spin axis (full preset, with wobble) [rad]")
+    equality_timeconst: float = _check(_range(1e-5, 0.1), 5e-4,
+                                       "solref time constant of the spool equalities [s]")
 
 
 @dataclass(frozen=True)
@@ -211,6 +237,8 @@ class SensorConfig:
     bias: float = _check(_range(-10, 10), 0.0, "constant bias [N]")
     lowpass: float = _check(nonnegative, 0.0, "first-order low-pass cut-off [Hz] (0: off)")
     delay: float = _check(_range(0.0, 1.0), 0.0, "transport delay [s]")
+    seed: int | None = _check(_optional(_integer(0)), None,
+                              "seed of the sensor noise generator (null: run.seed)")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,422 @@
+r"""The MuJoCo yo-yo plant: a thin Physics-like wrapper (in the spirit of dm_control).
+
+:class:`Plant` builds the model from a config (:mod:`yoyo.twin.model`), resets to the fully
+wound rest state, steps, switches the spool's phase equalities at run time and reads the state
+by name, in the analytic model's conventions (:mod:`yoyo.observer.model`): θ is the unwinding
+(spin) angle relative to the string, θ_b the fully unwound angle; phase 0 right (θ < θ_b),
+1 transition (θ_b <= θ < θ_b + π), 2 left; the bottom is θ = θ_b + π/2.
+
+In the chain θ = ψ + φ (spin hinge + pivot hinge). A phase switch sets ``eq_active`` and remaps
+the chain's joint positions and velocities onto the new phase's constraint manifold with θ and
+every other coordinate kept; θ̇ is scaled so that the spin kinetic energy
+½(J + m|∂c/∂θ|²)θ̇² is continuous (the centre's velocity map has an O(l_w/2π) kink there; this
+is the analytic model's ``model.switch=smooth`` for the 1-DOF case).
+
+Stepping is event driven: between events (phase boundaries, the bottom, θ̇ = 0) the plant
+advances several steps per call of ``mj_step(m, d, nstep)``, and steps singly only when θ is
+within reach of an event angle, so the per-step Python cost stays small.
+
+MuJoCo warnings (``data.warning``) raise :class:`PlantWarning` naming the warning.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from yoyo.config import Config
+from yoyo.twin.model import PHASE_EQUALITIES, build_model
+
+__all__ = ["Plant", "PlantWarning", "Sensor"]
+
+_WARNING_NAMES = {int(getattr(mujoco.mjtWarning, n)): n for n in dir(mujoco.mjtWarning)
+                  if n.startswith("mjWARN_")}
+_last_warning_text: list[str] = []
+
+
+def _warning_handler(msg: str) -> None:
+    """Keep MuJoCo's warning text (instead of printing it) for :class:`PlantWarning`."""
+    _last_warning_text.append(str(msg).strip())
+    del _last_warning_text[:-5]
+
+
+mujoco.set_mju_user_warning(_warning_handler)
+
+
+class PlantWarning(RuntimeError):
+    """MuJoCo raised a warning while stepping the plant (names the warning)."""
+
+
+class Sensor:
+    """The force sensor at the hand: a real MuJoCo force sensor plus the ``sensor.*`` knobs.
+
+    The true string tension (component of the sensor's force along the string) is sampled at
+    ``rate`` Hz (zero-order hold between samples), delayed by ``delay`` s, low-passed (first
+    order, ``lowpass`` Hz cut-off; 0 off), biased by ``bias`` N and has white noise of standard
+    deviation ``noise`` N from a seeded :class:`numpy.random.Generator`.
+    """
+
+    def __init__(self, plant: Plant, cfg: Config, seed: int | None = None):
+        s = cfg.sensor
+        self.plant = plant
+        self.period = 1.0 / s.rate
+        self.noise = s.noise
+        self.bias = s.bias
+        self.lowpass = s.lowpass
+        self.delay_samples = int(round(s.delay * s.rate))
+        self._seed = s.seed if s.seed is not None else (cfg.run.seed if seed is None else seed)
+        self.reset()
+
+    def reset(self) -> None:
+        self.rng = np.random.default_rng(self._seed)
+        self._next = 0.0
+        self._buffer: list[float] = []
+        self._filtered: float | None = None
+        self._value = 0.0
+        self.t_sample = -math.inf
+
+    def update(self) -> float:
+        """Take a sample if one is due at the plant's current time; return the held output [N]."""
+        t = self.plant.time
+        if t + 1e-12 < self._next:
+            return self._value
+        self._next = (math.floor(t / self.period + 1e-9) + 1) * self.period
+        raw = self.plant.tension()
+        if self.lowpass > 0.0:
+            if self._filtered is None:
+                self._filtered = raw
+            a = 1.0 - math.exp(-2.0 * math.pi * self.lowpass * self.period)
+            self._filtered += a * (raw - self._filtered)
+            raw = self._filtered
+        buf = self._buffer
+        buf.append(raw)
+        if len(buf) > self.delay_samples + 1:
+            del buf[0]
+        delayed = buf[0] if len(buf) > self.delay_samples else buf[0] * 0.0
+        noise = self.rng.normal(0.0, self.noise) if self.noise > 0.0 else 0.0
+        self._value = delayed + self.bias + noise
+        self.t_sample = t
+        return self._value
+
+    @property
+    def value(self) -> float:
+        """The last output sample [N]."""
+        return self._value
+
+
+class Plant:
+    """The MuJoCo yo-yo.
+
+    Parameters
+    ----------
+    cfg : Config
+        ``yoyo.*`` (physics), ``plant.*`` (effects, timestep), ``hand.*`` (servo), ``sensor.*``.
+    hand_mode : {'fixed', 'force'}, optional
+        Override ``cfg.hand.mode``: ``fixed`` clamps the hand at (x0, y0) (no hand joint);
+        ``force`` puts it on a vertical slide of mass m_t with the holding servo.
+    """
+
+    def __init__(self, cfg: Config, hand_mode: str | None = None):
+        self.cfg = cfg
+        self.model, self.effects = build_model(cfg, hand_mode)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        y = cfg.yoyo
+        self.theta_b = y.theta_b
+        self._events = (y.theta_b, y.theta_b + 0.5 * math.pi, y.theta_b + math.pi)
+        self._k = y.l_w / (2.0 * math.pi)
+        # spin-energy factor at the transition boundaries (R = r there): see module doc
+        self._f_enter = math.sqrt((y.J + y.m * (y.r ** 2 + self._k ** 2)) / (y.J + y.m * y.r ** 2))
+        jq = {m.joint(i).name: int(m.jnt_qposadr[i]) for i in range(m.njnt)}
+        jv = {m.joint(i).name: int(m.jnt_dofadr[i]) for i in range(m.njnt)}
+        self._qadr, self._vadr = jq, jv
+        self._q_spin, self._q_pivot = jq["spin"], jq["pivot"]
+        self._q_len, self._q_lever = jq["length"], jq["lever"]
+        self._v_spin, self._v_pivot = jv["spin"], jv["pivot"]
+        self._v_len, self._v_lever = jv["length"], jv["lever"]
+        self._v_twist = jv.get("twist")
+        self._eq_ids = [[m.equality(n).id for n in names] for names in PHASE_EQUALITIES]
+        self._u_fric = m.actuator("spin_friction").id
+        self._u_servo = m.actuator("hand_servo").id if self.effects.hand_free else None
+        self._u_force = m.actuator("hand_force").id if self.effects.hand_free else None
+        self._ff = (y.m + y.m_t) * y.g if cfg.hand.feedforward else 0.0
+        self._s_force = m.sensor_adr[m.sensor("string_force").id]
+        self._s_len = m.sensor_adr[m.sensor("string_length").id]
+        self._site_top = m.site("string_top").id
+        self._site_end = m.site("string_end").id
+        self._site_centre = m.site("yoyo_centre").id
+        self._body_yoyo = m.body("yoyo").id
+        self._dt = m.opt.timestep
+        self._twist_coupling = cfg.plant.twist_coupling if self.effects.twist else 0.0
+        self._e = y.e
+        self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
+        self._sensordata = self.data.sensordata
+        self._eq_active = self.data.eq_active
+        self.hand_force_command = 0.0
+        self.sensor = Sensor(self, cfg)
+        self.reset()
+
+    @classmethod
+    def from_config(cls, cfg: Config, hand_mode: str | None = None) -> Plant:
+        """Build the plant for ``cfg`` (see the class parameters)."""
+        return cls(cfg, hand_mode)
+
+    # -- state ----------------------------------------------------------------------------------
+
+    def reset(self, theta_dot: float = 0.0, theta: float = 0.0) -> None:
+        """Fully wound (θ = 0) at rest with the string vertical (optionally spinning at θ̇)."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        self._phase = -1
+        self._set_theta(theta, theta_dot)
+        if self.effects.wobble and self.cfg.plant.preset == "full":
+            d.qpos[self._qadr["tilt"]] = self.cfg.plant.initial_tilt
+        if self.effects.hand_free:
+            d.ctrl[self._u_servo] = self.cfg.hand.y0 - self.cfg.hand.y0   # joint is relative to y0
+        self.set_hand_force(0.0)
+        self._update_friction()
+        mujoco.mj_forward(m, d)
+        self.sensor.reset()
+        self._bottoms: list[dict] = []
+        self._apexes: list[dict] = []
+        self._switches: list[dict] = []
+        self._peak = -math.inf
+        self._y_exit: float | None = None
+        self._warned = 0
+
+    def _set_theta(self, theta: float, theta_dot: float) -> None:
+        """Put the chain on the constraint manifold of θ's phase with θ̇ (other joints kept)."""
+        q, v = self._qpos, self._qvel
+        tb, k = self.theta_b, self._k
+        y = self.cfg.yoyo
+        ph = 0 if theta < tb else (1 if theta < tb + math.pi else 2)
+        if ph == 0:
+            psi, phi = theta, 0.0
+            L, rho = y.r_s * theta - 0.5 * k * theta * theta, y.r_s - k * theta
+            dpsi, dphi, dL, drho = theta_dot, 0.0, rho * theta_dot, -k * theta_dot
+        elif ph == 1:
+            psi, phi, L, rho = tb, theta - tb, y.l, y.r
+            dpsi, dphi, dL, drho = 0.0, theta_dot, 0.0, 0.0
+        else:
+            tl = theta - tb - math.pi
+            psi, phi = theta - math.pi, math.pi
+            rho = y.r + k * tl
+            L = y.l - (y.r * tl + 0.5 * k * tl * tl)
+            dpsi, dphi, dL, drho = theta_dot, 0.0, -rho * theta_dot, k * theta_dot
+        q[self._q_spin], q[self._q_pivot], q[self._q_len], q[self._q_lever] = psi, phi, L, rho
+        v[self._v_spin], v[self._v_pivot], v[self._v_len], v[self._v_lever] = dpsi, dphi, dL, drho
+        if ph != self._phase:
+            ea = self._eq_active
+            for p, ids in enumerate(self._eq_ids):
+                for i in ids:
+                    ea[i] = p == ph
+            self._phase = ph
+
+    def _update_friction(self) -> None:
+        self._ctrl[self._u_fric] = self._qpos[self._q_lever]       # R(θ): the lever arm
+        if self._twist_coupling:
+            thd = self._qvel[self._v_spin] + self._qvel[self._v_pivot]
+            self.data.qfrc_applied[self._v_twist] = (self._twist_coupling * self._e
+                                                     * self._qpos[self._q_lever] * thd)
+
+    # -- inputs ---------------------------------------------------------------------------------
+
+    def set_hand_force(self, force: float) -> None:
+        """The controller's vertical pull on the hand beyond the holding servo [N] (force mode)."""
+        self.hand_force_command = float(force)
+        if self._u_force is not None:
+            self._ctrl[self._u_force] = self._ff + self.hand_force_command
+
+    # -- stepping -------------------------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self.data.time
+
+    @property
+    def timestep(self) -> float:
+        return self._dt
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` timesteps, switching phases and recording bottoms and apexes."""
+        m, d = self.model, self.data
+        q, v = self._qpos, self._qvel
+        qs, qp, vs, vp = self._q_spin, self._q_pivot, self._v_spin, self._v_pivot
+        dt = self._dt
+        ev = self._events
+        remaining = n
+        while remaining > 0:
+            th0 = q[qs] + q[qp]
+            thd0 = v[vs] + v[vp]
+            # steps that cannot reach an event angle (half the distance at the current rate,
+            # and the distance reachable from rest at 100 rad/s^2, which bounds θ̈ here)
+            if thd0 >= 0.0:
+                dist = min((e - th0 for e in ev if e > th0), default=math.inf)
+            else:
+                dist = min((th0 - e for e in ev if e < th0), default=math.inf)
+            if dist == math.inf:
+                k = remaining
+            else:
+                k = int(min(0.5 * dist / (abs(thd0) * dt + 1e-300), math.sqrt(dist / 100.0) / dt))
+                k = 1 if k < 1 else (remaining if k > remaining else k)
+            self._ctrl[self._u_fric] = q[self._q_lever]
+            if self._twist_coupling:
+                self._update_friction()
+            mujoco.mj_step(m, d, k)
+            remaining -= k
+            th1 = q[qs] + q[qp]
+            thd1 = v[vs] + v[vp]
+            if self._phase == 1:
+                ten = self.tension()
+                if ten > self._peak:
+                    self._peak = ten
+            lo, hi = (th0, th1) if th0 < th1 else (th1, th0)
+            if lo < ev[2] and hi >= ev[0]:      # near or in the transition: check each event angle
+                self._events_between(th0, th1, thd0, thd1, k)
+            if (thd0 > 0.0) != (thd1 > 0.0) and thd0 != 0.0:
+                s = thd0 / (thd0 - thd1)
+                t = d.time - k * dt * (1.0 - s)
+                self._apex(t)
+        w = d.warning.number
+        if w.any():
+            self._raise_warning(w)
+
+    def _events_between(self, th0, th1, thd0, thd1, k) -> None:
+        d = self.data
+        ev = self._events
+        t1 = d.time
+        dt = self._dt * k
+        up = th1 > th0
+        # bottom
+        if (th0 < ev[1]) != (th1 < ev[1]):
+            s = (ev[1] - th0) / (th1 - th0)
+            self._pending_bottom = {"t": t1 - dt * (1.0 - s), "theta_dot": thd0 + s * (thd1 - thd0),
+                                    "tension": self.tension()}
+        # phase boundaries
+        ph = 0 if th1 < ev[0] else (1 if th1 < ev[2] else 2)
+        if ph != self._phase:
+            before = self._phase
+            f = self._f_enter if ph == 1 else 1.0 / self._f_enter
+            self._set_theta(th1, thd1 * f)
+            ts = t1 - dt * (1.0 - ((ev[0] if (before == 0 or ph == 0) else ev[2]) - th0) / (th1 - th0))
+            self._switches.append({"t": ts, "from": before, "to": ph})
+            if before == 1:
+                pending = getattr(self, "_pending_bottom", None)
+                if pending is not None:
+                    pending["peak_tension"] = max(self._peak, pending["tension"])
+                    self._bottoms.append(pending)
+                    self._pending_bottom = None
+                self._y_exit = float(d.site_xpos[self._site_centre, 2])
+            if ph == 1:
+                self._peak = -math.inf
+            del up
+
+    def _apex(self, t: float) -> None:
+        y = float(self.data.site_xpos[self._site_centre, 2])
+        climb = y - self._y_exit if self._y_exit is not None else None
+        side = ("right", "transition", "left")[self._phase]
+        self._apexes.append({"t": t, "y": y, "climb": climb, "theta": self.theta(), "side": side})
+
+    def _raise_warning(self, w) -> None:
+        names = [_WARNING_NAMES.get(i, str(i)) for i in np.flatnonzero(w)]
+        text = _last_warning_text[-1] if _last_warning_text else ""
+        raise PlantWarning(f"MuJoCo warning {', '.join(names)} at t = {self.time:.6f} s: {text}")
+
+    # -- read accessors (analytic model conventions, SI units) ---------------------------------
+
+    def theta(self) -> float:
+        """Unwinding (spin) angle θ relative to the string [rad]."""
+        return float(self._qpos[self._q_spin] + self._qpos[self._q_pivot])
+
+    def theta_dot(self) -> float:
+        """Spin rate θ̇ [rad/s]."""
+        return float(self._qvel[self._v_spin] + self._qvel[self._v_pivot])
+
+    def phase(self) -> int:
+        """0 right, 1 transition, 2 left."""
+        return self._phase
+
+    def unwound_length(self) -> float:
+        """Unwound string length L(θ) [m] (without the elastic stretch)."""
+        return float(self._qpos[self._q_len])
+
+    def lever_arm(self) -> float:
+        """Lever arm R(θ) [m]."""
+        return float(self._qpos[self._q_lever])
+
+    def string_length(self) -> float:
+        """Length of the string tendon, hand to where it leaves the axle [m] (tendon sensor)."""
+        return float(self._sensordata[self._s_len])
+
+    def tension(self) -> float:
+        """True string tension at the hand [N]: the force sensor's component along the string.
+
+        (The force the hand exerts on the string, pointing from the yo-yo to the hand; negative
+        would mean the string pushes, which a tension-only string cannot.)"""
+        return float(self._sensordata[self._s_force + 2])
+
+    def hand_position(self) -> float:
+        """Hand height y_t [m]."""
+        if self.effects.hand_free:
+            return float(self.cfg.hand.y0 + self._qpos[self._qadr["hand_y"]])
+        return float(self.cfg.hand.y0)
+
+    def hand_velocity(self) -> float:
+        """Hand vertical velocity [m/s]."""
+        return float(self._qvel[self._vadr["hand_y"]]) if self.effects.hand_free else 0.0
+
+    def centre(self) -> np.ndarray:
+        """Yo-yo centre (on the spin axis) in the world, (x, y_side, z_up) [m]."""
+        return self.data.site_xpos[self._site_centre].copy()
+
+    def disc_quat(self) -> np.ndarray:
+        """Orientation of the yo-yo body (w, x, y, z)."""
+        return self.data.xquat[self._body_yoyo].copy()
+
+    def string_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """(hand end, point where the string leaves the axle) in the world [m], for rendering."""
+        return (self.data.site_xpos[self._site_top].copy(), self.data.site_xpos[self._site_end].copy())
+
+    def joint(self, name: str) -> float:
+        """Position of a named joint (0 if the effect is switched off)."""
+        a = self._qadr.get(name)
+        return 0.0 if a is None else float(self._qpos[a])
+
+    def twist_angle(self) -> float:
+        """String twist about its axis [rad]."""
+        return self.joint("twist")
+
+    def tilt_angle(self) -> float:
+        """Tilt of the spin axis (wobble) [rad]."""
+        return self.joint("tilt")
+
+    def stretch(self) -> float:
+        """Elastic stretch of the string [m] (negative: slack)."""
+        return self.joint("stretch")
+
+    def swing_angle(self) -> float:
+        """String angle θ_s [rad]."""
+        return self.joint("swing")
+
+    def contact_count(self) -> int:
+        """Active contacts (discs against the hand pad)."""
+        return int(self.data.ncon)
+
+    def energy(self) -> float:
+        """Total mechanical energy from MuJoCo's ``<flag energy>`` (potential + kinetic) [J]."""
+        return float(self.data.energy[0] + self.data.energy[1])
+
+    @property
+    def bottoms(self) -> list[dict]:
+        return self._bottoms
+
+    @property
+    def apexes(self) -> list[dict]:
+        return self._apexes
+
+    @property
+    def switches(self) -> list[dict]:
+        return self._switches
