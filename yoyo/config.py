@@ -29,6 +29,7 @@ __all__ = [
     "PlantConfig",
     "SensorConfig",
     "ObserverConfig",
+    "DetectorConfig",
     "ControlConfig",
     "RunConfig",
     "Config",
@@ -252,16 +253,51 @@ class ObserverConfig:
 
 
 @dataclass(frozen=True)
+class DetectorConfig:
+    """The bottom-event detector on the sensed string force (``observer/detector.py``)."""
+
+    threshold: float = _check(positive, 0.1, "a pulse is confirmed above baseline + threshold [N] "
+                              "(the bottom pulse is ~m r theta_dot^2: 0.8 N at 40 rad/s, 0.13 N "
+                              "at 16 rad/s; noise default 0.005 N)")
+    release: float = _check(positive, 0.03, "a pulse opens and closes at baseline + release [N] "
+                            "(hysteresis; must be below threshold)")
+    min_width: float = _check(_range(0.0, 1.0), 0.01, "minimum time above threshold of a pulse [s] "
+                              "(shorter excursions are spikes or servo transients)")
+    max_width: float = _check(_range(0.0, 10.0, lo_open=True), 0.3,
+                              "an excursion longer than this is a baseline step, not a pulse [s]")
+    end_hold: float = _check(_range(0.0, 1.0), 0.005,
+                             "time below baseline + release that closes a pulse [s]")
+    refractory: float = _check(_range(0.0, 10.0), 0.2,
+                               "no new pulse this long after an event [s] (bottoms come every "
+                               "~0.95 s; ~0.4 s at a 1 cm climb)")
+    baseline_tau: float = _check(positive, 0.5, "time constant of the adaptive baseline [s]")
+    median: bool = _check(_boolean, True, "3-sample running median before detection (rejects "
+                          "single-sample spikes; one sample of latency, no timing bias)")
+    estimate: str = _check(_choice("centroid", "peak"), "centroid",
+                           "bottom time: pulse centroid above baseline, or parabolic peak fit")
+    compensate_lag: bool = _check(_boolean, True, "subtract the known sensor lag (sensor.delay + "
+                                  "1 / (2 pi sensor.lowpass)) from event times")
+
+
+@dataclass(frozen=True)
 class ControlConfig:
     """The energy controller (paper §IV, Eq. 23-25)."""
 
-    alpha0: float = _check(nonnegative, 30.0, "alpha_0 of Eq. (25)")
-    kp: float = _check(nonnegative, 30.0, "K_p of Eq. (25)")
-    ki: float = _check(nonnegative, 0.1, "K_i of Eq. (25)")
-    kd: float = _check(nonnegative, 5.0, "K_d of Eq. (25)")
-    max_force: float = _check(positive, 5.0, "bound on the controller's pull |F_y| [N]")
+    alpha0: float = _check(nonnegative, 30.0, "alpha_0 of Eq. (25) (alpha is clamped to >= 1)")
+    kp: float = _check(nonnegative, 30.0, "K_p of Eq. (25) [1/J^2] (xi_k = V is in J^2)")
+    ki: float = _check(nonnegative, 0.1, "K_i of Eq. (25) [1/J^2]")
+    kd: float = _check(nonnegative, 5.0, "K_d of Eq. (25) [s/J^2]")
+    max_force: float = _check(positive, 5.0, "bound on the controller's force |F_y| [N]")
     E_d: float | None = _check(_optional(positive), None,
                                "target spin energy [J]; null: the energy at the first bottom")
+    xi_target: float = _check(nonnegative, 0.0, "xi_* of Eq. (25), the target of V at bottoms [J^2]")
+    pid_form: str = _check(_choice("incremental", "positional"), "incremental",
+                           "Eq. (25) as printed (outer sum: each bottom adds its PID term to alpha) "
+                           "or the textbook PID without the outer sum")
+    direction: str = _check(_choice("pull", "push"), "pull",
+                            "pull: F_y of Eq. (23)/(24) upwards, as printed; push: the same "
+                            "magnitude downwards (on a servo-held hand the release at the "
+                            "transition then lifts the hand under high tension)")
 
 
 @dataclass(frozen=True)
@@ -279,6 +315,7 @@ _SECTIONS = {
     "plant": PlantConfig,
     "sensor": SensorConfig,
     "observer": ObserverConfig,
+    "detector": DetectorConfig,
     "control": ControlConfig,
     "run": RunConfig,
 }
@@ -294,6 +331,7 @@ class Config:
     plant: PlantConfig = field(default_factory=PlantConfig)
     sensor: SensorConfig = field(default_factory=SensorConfig)
     observer: ObserverConfig = field(default_factory=ObserverConfig)
+    detector: DetectorConfig = field(default_factory=DetectorConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
     run: RunConfig = field(default_factory=RunConfig)
 
@@ -393,6 +431,9 @@ def _check_consistency(cfg: Config) -> None:
                               f"diameter 2 r = {2 * p.r:g} m")
     if cfg.sensor.delay * cfg.sensor.rate > 1e5:
         raise ConfigError("sensor.delay: too many samples of delay at sensor.rate, allowed <= 1e5")
+    if cfg.detector.release >= cfg.detector.threshold:
+        raise ConfigError(f"detector.release: {cfg.detector.release:g} N must be below "
+                          f"detector.threshold = {cfg.detector.threshold:g} N")
 
 
 def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> Config:
