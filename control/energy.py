@@ -1,0 +1,215 @@
+r"""The energy-based gravity-pull controller of Kojima & Iwase §IV (Eq. 22-25).
+
+The controller sees only the observer's virtual yo-yo (subscript v): its unwinding angle
+:math:`\theta_v`, spin rate :math:`\dot\theta_v` and phase. With
+
+.. math::  E = \tfrac12 J \dot\theta_v^2, \qquad V = \tfrac12 (E - E_d)^2
+
+it pushes on the hand only while the virtual yo-yo *falls* (right phase with
+:math:`\dot\theta_v > 0`, left phase with :math:`\dot\theta_v < 0`; never in the transition,
+never during a climb) and only while :math:`E < E_d`, with the force of Eq. (23)/(24) scaled by
+:math:`\alpha`:
+
+.. math::
+    F_y^{right} = \alpha\Big(\frac{m + m_t}{m} e\dot\theta_v - \frac{l_w m_t \dot\theta_v^2}{2\pi}\Big),
+    \qquad
+    F_y^{left} = \alpha\Big(-\frac{m + m_t}{m} e\dot\theta_v - \frac{l_w m_t \dot\theta_v^2}{2\pi}\Big)
+
+bounded by :math:`|F_y| \le` ``control.max_force``. Both are upward (positive y) during a fall.
+
+:math:`\alpha` is updated at every bottom :math:`t_k` from :math:`\xi_k = V(t_k)` by Eq. (25),
+
+.. math::
+    \alpha = \alpha_0 + \sum_{k=1}^{n}\Big(K_p \Delta\xi_k + K_d \frac{\Delta\xi_k - \Delta\xi_{k-1}}
+    {\Delta t_k} + K_i \sum_{j=1}^{k} \Delta\xi_j\Big), \qquad \Delta\xi_k = \xi_k - \xi_*
+
+and clamped to :math:`\alpha \ge 1` as the paper requires (:math:`1 \le \alpha < \infty`).
+
+Decisions on what the paper leaves open
+---------------------------------------
+- **The double sum of Eq. (25)** is read literally (``control.pid_form = incremental``): the
+  outer sum runs over all bottoms so far, i.e. each bottom *adds* a PID increment to
+  :math:`\alpha`, :math:`\alpha_n = \alpha_{n-1} + K_p\Delta\xi_n + K_d(\Delta\xi_n -
+  \Delta\xi_{n-1})/\Delta t_n + K_i\sum_{j\le n}\Delta\xi_j`. ``positional`` drops the outer sum
+  (the textbook PID, :math:`\alpha_n = \alpha_0 + K_p\Delta\xi_n + \dots`). At the first bottom
+  there is no :math:`\Delta\xi_0`, :math:`\Delta t_1`: the derivative term is 0 there.
+- **The clamp** :math:`\alpha \ge 1` is applied to the output only (the accumulated sum is kept),
+  so a transient of negative derivative terms does not wind the sum up.
+- **E_d** is ``control.E_d`` if set, else the energy at the first bottom (§V-B). Before that
+  bottom there is no target and the force is zero (the throw and first fall are uncontrolled).
+- :math:`\xi_*` is ``control.xi_target`` (default 0: V itself is driven to zero).
+- **ξ in SI units.** V is in J²; at TABLE II's ~0.047 J a 10 % energy deficit is
+  :math:`\xi \approx 10^{-5}` J², so with the paper's gains (K_p = 30, ...) the PID terms are
+  ~1e-4 and :math:`\alpha \approx \alpha_0`: the gains carry units (K_p, K_i in 1/J², K_d in s/J²).
+- **Direction on a servo-held hand** (``control.direction``): the paper's law is derived from
+  Eq. (22), a hand that is *force driven* (no holding servo), where a steady pull accelerates the
+  hand and the yo-yo with it. Our hand is held by a stiff PD servo (DESIGN §4): a pull ``u``
+  only displaces it by :math:`u/k_p`, and the work it does on the yo-yo over a half cycle is
+  :math:`\oint T\,dy_t` (the inertial part integrates to zero). Pulling up while the tension is
+  ~m g J/(J + mR²) during the fall and being released at the start of the transition, while the
+  tension rises to ~m(g + rθ̇²), *removes* energy. ``pull`` (the default) is the paper's sign;
+  ``push`` applies the same magnitude downwards, so that the release at the transition lifts
+  the hand while the string tension is high — Žlajpah's rule (hand moving up as the yo-yo
+  reaches the bottom) on a held hand. Measured on the analytic model fed the true state
+  (``tests/test_controller.py``): the printed law with the default servo (k_p = 2000 N/m) does
+  not slow the decay at all; ``push`` with ``hand.kp=200, hand.kd=5, alpha0=100, E_d=0.04``
+  holds θ̇ at the bottoms at 40.14 ± 0.01 rad/s for 30 s where the open loop decays to a third.
+  The balance then sits where the E < E_d gate cuts the push, not at E_d (E ≈ 0.048 J there).
+  The release is a servo transient: it puts a ~2.4 N, ~7 ms spike into the sensed tension at
+  the start of the transition, which the bottom detector sees (see its notes).
+
+References
+----------
+S. Kojima and M. Iwase, "Yo-yo Motion Control based on Impulsive Luenberger Observer", §IV.
+"""
+
+from __future__ import annotations
+
+import math
+
+from yoyo.config import ControlConfig, YoyoParams
+
+__all__ = ["EnergyController", "fall_force"]
+
+_RIGHT, _TRANSITION, _LEFT = 0, 1, 2        # yoyo.observer.model.Phase values (IntEnum)
+
+
+def fall_force(params: YoyoParams, theta_dot: float, phase: int) -> float:
+    r"""The bracket of Eq. (23) (right phase) or Eq. (24) (left phase), i.e. F_y / α [N].
+
+    Parameters
+    ----------
+    params : YoyoParams
+        The yo-yo the model believes (m, m_t, e, l_w used).
+    theta_dot : float
+        Spin rate :math:`\dot\theta_v` [rad/s].
+    phase : int
+        ``Phase.RIGHT`` (0) or ``Phase.LEFT`` (2); any other phase gives 0.
+    """
+    p = params
+    if phase == _RIGHT:
+        s = 1.0
+    elif phase == _LEFT:
+        s = -1.0
+    else:
+        return 0.0
+    return s * (p.m + p.m_t) / p.m * p.e * theta_dot - p.l_w * p.m_t * theta_dot * theta_dot / (2.0 * math.pi)
+
+
+class EnergyController:
+    r"""Energy-based gravity-pull controller (paper §IV).
+
+    Parameters
+    ----------
+    control_cfg : ControlConfig
+        Gains :math:`\alpha_0, K_p, K_i, K_d` (Eq. 25), ``max_force`` [N], ``E_d`` [J] (or None),
+        ``xi_target`` [J²], ``pid_form``, ``direction``.
+    params : YoyoParams
+        The yo-yo as the model believes it (``Config.model_params``): m [kg], m_t [kg],
+        e [N s/rad], l_w [m], J [kg m²].
+
+    Attributes
+    ----------
+    alpha : float
+        Current :math:`\alpha` (>= 1).
+    E_d : float or None
+        Target spin energy [J]; None until the first bottom when not configured.
+    history : list of dict
+        One entry per bottom: {t, E, E_d, V, alpha}.
+    """
+
+    def __init__(self, control_cfg: ControlConfig, params: YoyoParams):
+        c = control_cfg
+        self.cfg = c
+        self.params = params
+        self._half_J = 0.5 * params.J
+        self._ce = (params.m + params.m_t) / params.m * params.e        # [N s/rad]
+        self._cw = params.l_w * params.m_t / (2.0 * math.pi)            # [N s²/rad²]
+        self._sign = 1.0 if c.direction == "pull" else -1.0
+        self._max = c.max_force
+        self._incremental = c.pid_form == "incremental"
+        self.E_d = c.E_d
+        self.alpha = max(1.0, c.alpha0)
+        self._acc = 0.0               # outer sum of Eq. (25) (incremental form)
+        self._sum_dxi = 0.0           # inner sum  sum_j dxi_j
+        self._prev_dxi: float | None = None
+        self._prev_t: float | None = None
+        self.history: list[dict] = []
+
+    def force(self, theta_v: float, theta_dot_v: float, phase_v: int) -> float:
+        r"""The control force on the hand beyond holding, :math:`F_y` [N] (zero-order hold).
+
+        Parameters
+        ----------
+        theta_v : float
+            Virtual unwinding angle [rad] (unused by the law; kept for the closed loop's call).
+        theta_dot_v : float
+            Virtual spin rate [rad/s].
+        phase_v : int or Phase
+            Virtual phase (0 right, 1 transition, 2 left).
+
+        Returns
+        -------
+        float
+            :math:`F_y` [N], zero unless the virtual yo-yo falls and :math:`E < E_d`.
+        """
+        E_d = self.E_d
+        if E_d is None:
+            return 0.0
+        thd = theta_dot_v
+        if phase_v == _RIGHT:
+            if thd <= 0.0:
+                return 0.0
+            base = self._ce * thd
+        elif phase_v == _LEFT:
+            if thd >= 0.0:
+                return 0.0
+            base = -self._ce * thd
+        else:
+            return 0.0
+        if self._half_J * thd * thd >= E_d:
+            return 0.0
+        f = self._sign * self.alpha * (base - self._cw * thd * thd)
+        mx = self._max
+        return mx if f > mx else (-mx if f < -mx else f)
+
+    def energy(self, theta_dot_v: float) -> float:
+        """E = J θ̇_v² / 2 [J]."""
+        return self._half_J * theta_dot_v * theta_dot_v
+
+    def on_bottom(self, t: float, theta_dot_v: float) -> dict:
+        r"""Update :math:`\xi_k` and :math:`\alpha` at a bottom event (Eq. 25).
+
+        Parameters
+        ----------
+        t : float
+            Time of the bottom [s].
+        theta_dot_v : float
+            Virtual spin rate at the bottom (the observer's, after its correction) [rad/s].
+
+        Returns
+        -------
+        dict
+            ``V`` (= ξ_k) [J²], ``alpha`` (the new α), ``E`` [J], ``E_d`` [J].
+        """
+        c = self.cfg
+        E = self.energy(theta_dot_v)
+        if self.E_d is None:
+            self.E_d = E
+        V = 0.5 * (E - self.E_d) ** 2
+        dxi = V - c.xi_target
+        self._sum_dxi += dxi
+        deriv = 0.0
+        if self._prev_dxi is not None and t > self._prev_t:
+            deriv = (dxi - self._prev_dxi) / (t - self._prev_t)
+        term = c.kp * dxi + c.kd * deriv + c.ki * self._sum_dxi
+        if self._incremental:
+            self._acc += term
+            alpha = c.alpha0 + self._acc
+        else:
+            alpha = c.alpha0 + term
+        self.alpha = max(1.0, alpha)
+        self._prev_dxi, self._prev_t = dxi, t
+        out = {"t": t, "V": V, "alpha": self.alpha, "E": E, "E_d": self.E_d}
+        self.history.append(out)
+        return out
