@@ -53,7 +53,7 @@ def test_model_params_mismatch():
     ("hand.feedforward=3", r"^hand\.feedforward: expected true or false"),
     ("observer.partitions=0", r"^observer\.partitions: 0 is out of range"),
     ("observer.partitions=2.5", r"^observer\.partitions: expected an integer"),
-    ("observer.poles=[]", r"^observer\.poles: expected 1\.\.4 numbers, got 0$"),
+    ("observer.poles=[]", r"^observer\.poles: expected 2\.\.2 numbers, got 0$"),
     ("control.E_d=-1", r"^control\.E_d: -1 is out of range"),
     ("run.seed=-3", r"^run\.seed: -3 is out of range"),
     ("noequals", r"expected dotted\.key=value"),

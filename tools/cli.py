@@ -24,6 +24,7 @@ from yoyo.config import ConfigError, load_config
 
 #: subcommand -> module (imported only when that subcommand runs)
 SUBCOMMANDS = {
+    "run": "yoyo.tools.cmd_run",
     "simulate": "yoyo.tools.cmd_simulate",
     "bench": "yoyo.tools.bench",
     "config": "yoyo.tools.cmd_config",

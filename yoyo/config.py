@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import yaml
 
@@ -48,6 +49,12 @@ class ConfigError(ValueError):
 
 
 def _number(key: str, value: Any) -> float:
+    if isinstance(value, str):
+        # YAML 1.1 reads "6e-5" (no dot) as a string; accept plain numeric spellings
+        try:
+            value = float(value)
+        except ValueError:
+            pass
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{key}: expected a number, got {value!r}")
     value = float(value)
@@ -187,7 +194,7 @@ class HandConfig:
                        "fixed: hand clamped at y0; force: slide driven by servo + control force")
     x0: float = _check(_range(-10, 10), 0.0, "hand x position [m]")
     y0: float = _check(_range(-10, 10), 0.0, "hand rest height and servo reference [m]")
-    kp: float = _check(positive, 2000.0, "holding servo stiffness [N/m]")
+    kp: float = _check(nonnegative, 2000.0, "holding servo stiffness [N/m]")
     kd: float = _check(nonnegative, 20.0, "holding servo damping [N s/m]")
     feedforward: bool = _check(_boolean, True,
                                "servo adds the static weight (m + m_t) g, as a robot would")
@@ -246,7 +253,11 @@ class SensorConfig:
 class ObserverConfig:
     """The impulsive Luenberger observer (paper §III)."""
 
-    poles: tuple = _check(_number_list(1, 4), (0.2, 0.3), "eigenvalues placed for Phi - L C Phi")
+    poles: tuple = _check(_number_list(2, 2), (0.3, 0.35),
+                          "the 2 eigenvalues placed for Phi - L C Phi on the (theta, theta_dot) "
+                          "error; distinct with 'timing' (one output)")
+    initial_speed_error: float = _check(_range(-0.9, 10.0), 0.0,
+                                        "relative error of the observer's initial theta_dot [-]")
     partitions: int = _check(_integer(1, 10000), 20, "n, partitions of the interval (Eq. 21)")
     measurement: str = _check(_choice("timing", "timing+impulse"), "timing",
                               "what each bottom event measures")
@@ -306,6 +317,8 @@ class RunConfig:
 
     seed: int = _check(_integer(0), 0, "seed of every random generator")
     control_rate: float = _check(_range(1.0, 1e5), 1000.0, "controller/observer rate [Hz]")
+    throw_speed: float = _check(_range(0.0, 200.0), 0.0,
+                                "spin rate at release from the fully wound state [rad/s]")
 
 
 _SECTIONS = {
@@ -343,7 +356,7 @@ class Config:
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
-    def with_overrides(self, overrides: list[str] | dict) -> "Config":
+    def with_overrides(self, overrides: list[str] | dict) -> Config:
         """A new config with ``dotted.key=value`` strings (or a {dotted.key: value} dict) applied."""
         data = self.to_dict()
         items = overrides.items() if isinstance(overrides, dict) else map(parse_override, overrides)

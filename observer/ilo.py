@@ -1,0 +1,324 @@
+r"""The impulsive Luenberger observer (paper §III, Eq. 10-21).
+
+State and output (Eq. 11). The observer runs the analytic model with θ_s held (the paper's
+Eq. 22 case) and the hand force-driven, so :math:`x = [\theta, y_t, \dot\theta, \dot y_t] \in
+\mathbb{R}^4` and the input :math:`u \in \mathbb{R}` is the controller's pull on the hand beyond
+the holding servo; the model's hand runs the same servo law as the robot's (both known to the
+robot), so the virtual hand is as stable as the real one. At a bottom event the outputs are
+θ and y_t (Eq. 11: y in R^2): the real yo-yo is at θ = θ_b + π/2 at the measured event time
+(that is what "bottom" means, so the *timing* is the measurement), and y_t comes from the hand
+encoder. The gain is placed on the (θ, θ̇) block of Φ_k; y_t is reset to the encoder.
+``observer.measurement = 'timing+impulse'`` adds θ̇ from the pulse peak,
+:math:`|\dot\theta| = \sqrt{(T_{peak}/m - g)/r}` (the closed form of the mid-transition tension).
+
+Between events (Eq. 13) the model is propagated feed-forward, one control tick at a time, with
+the known input (zero-order hold); Φ_k of the interval since the last correction is accumulated
+on the way (Eq. 21: ``observer.partitions`` pieces of length Δt_{k-1}/n, each
+:math:`e^{A(x_i)\Delta}`, with a saltation matrix at every phase switch; see
+:mod:`yoyo.observer.linearize`). At an event (Eq. 10) the gain :math:`L_{k+1}` places the
+eigenvalues of :math:`\Phi_k - L_{k+1} C \Phi_k` at ``observer.poles`` (by duality, pole
+placement of :math:`(\Phi_k^T, (C\Phi_k)^T)` with :func:`scipy.signal.place_poles`), and
+:math:`\hat x^+ = \hat x^- + L_{k+1}(y - C\hat x^-)`.
+
+What the paper leaves open, decided here:
+
+- **Late detection.** The detector reports a pulse only after it has seen it (tens of ms after
+  the bottom). The observer keeps a short history of its ticks, corrects at the *measured*
+  bottom time t_k, and replays the ticks since then with the inputs that were applied.
+- **Model early or late.** θ is continuous through the phases, so the innovation
+  θ_b + π/2 − θ̂(t_k) is meaningful on either side of the model's own bottom (negative when the
+  model is late, positive when early); nothing else is needed while |innovation| < ``gate``.
+- **Gating / re-synchronisation.** If |θ innovation| > ``gate`` (default π/2: the model is more
+  than a quarter turn off, outside the transition) the event is either *rejected* as spurious
+  (when it comes less than half an expected interval after the last accepted one) or the phase
+  machine is *re-synchronised*: θ̂ = θ_b + π/2, θ̇̂ keeps its magnitude with the sign the
+  alternation of bottoms predicts, Φ restarts.
+- **Missed event.** Nothing special: the model runs on through its own bottom, Φ keeps
+  accumulating, and the next event corrects over the longer interval.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.signal import place_poles
+
+from yoyo.config import Config
+from yoyo.observer.linearize import flow_jacobian, saltation, state_indices
+from yoyo.observer.model import Phase, YoyoModel
+from yoyo.observer.simulate import _accel, rk4_advance
+
+__all__ = ["ImpulsiveLuenbergerObserver", "ObserverUpdate", "observer_gain"]
+
+
+def observer_gain(Phi: np.ndarray, C: np.ndarray, poles) -> np.ndarray:
+    """L with eig(Φ - L C Φ) = poles (duality: place the poles of (Φᵀ, (CΦ)ᵀ)).
+
+    Parameters
+    ----------
+    Phi : (n, n) array
+        Transition matrix of the error over the interval.
+    C : (p, n) array
+        Output matrix.
+    poles : sequence of n floats
+        Desired eigenvalues, inside the unit circle; a value may repeat at most p times.
+
+    Returns
+    -------
+    L : (n, p) array
+    """
+    res = place_poles(Phi.T, (C @ Phi).T, np.asarray(poles, dtype=float))
+    return res.gain_matrix.T
+
+
+@dataclass
+class ObserverUpdate:
+    """One bottom event as the observer handled it."""
+
+    k: int
+    t_event: float
+    t_detected: float
+    status: str                        # 'corrected' | 'resync' | 'rejected'
+    innovation: list = field(default_factory=list)
+    gain: list = field(default_factory=list)
+    eigenvalues: list = field(default_factory=list)
+    theta_dot_before: float = math.nan
+    theta_dot_after: float = math.nan
+    interval: float = math.nan
+
+    def as_dict(self) -> dict:
+        return {k: v for k, v in self.__dict__.items()}
+
+
+@dataclass
+class _Tick:
+    t: float
+    x: list
+    k: list
+    u: float
+    Phi: np.ndarray
+    A: np.ndarray
+    t_piece: float
+    t_edge: float
+
+
+class ImpulsiveLuenbergerObserver:
+    """The ILO: a virtual yo-yo propagated tick by tick and corrected at bottom events.
+
+    Parameters
+    ----------
+    cfg : Config
+        ``model.*`` and ``model.params.*`` (what the observer believes), ``observer.*``
+        (poles, partitions, measurement), ``hand.*`` (rest height).
+    x0 : sequence of 8 floats, optional
+        Initial virtual state (default: fully wound, at rest, hand at ``hand.y0``).
+    t0 : float
+        Initial time [s].
+    expected_interval : float
+        First guess of the time between bottoms [s] (then the last measured interval).
+    gate : float
+        θ innovation beyond which an event is not used as a correction [rad].
+    """
+
+    def __init__(self, cfg: Config, x0=None, t0: float = 0.0, expected_interval: float = 0.5,
+                 gate: float = 0.5 * math.pi, history: float = 0.5):
+        mcfg = replace(cfg.model, theta_s="held")
+        # the model's hand runs the robot's own holding servo on the model's hand; the input u
+        # given per tick is the controller's pull beyond holding (the robot knows both)
+        hand = replace(cfg.hand, mode="force")
+        self.model = YoyoModel(cfg.model_params, mcfg, hand)
+        self.params = cfg.model_params
+        self.idx = state_indices(self.model)           # [θ, y_t, θ̇, ẏ_t] in the 8-vector
+        self.impulse = cfg.observer.measurement == "timing+impulse"
+        # the error that matters is the yo-yo's (θ, θ̇): the hand modes are the robot's own
+        # servo loop, stable and measured (encoder), so the gain is placed on the (θ, θ̇) block
+        # of Φ (reduced indices 0 and 2) and y_t is reset to the encoder at each event.
+        self.block = [0, 2]
+        self.C = np.array([[1.0, 0.0], [0.0, 1.0]]) if self.impulse else np.array([[1.0, 0.0]])
+        poles = list(cfg.observer.poles)
+        self.poles = poles
+        self.partitions = cfg.observer.partitions
+        self.gate = gate
+        self.dt_partition = expected_interval / self.partitions
+        self.theta_bottom = self.model.spool.theta_bottom
+        self.t = t0
+        self.x = list(self.model.initial_state() if x0 is None else x0)
+        self.u = 0.0
+        self.k_deriv = self._deriv(self.t, self.x)
+        self._restart_phi()
+        self.history: deque[_Tick] = deque(maxlen=max(4, int(history * 2000)))
+        self.updates: list[ObserverUpdate] = []
+        self._last_event_t: float | None = None
+        self._last_direction = 0.0
+
+    # -- propagation ----------------------------------------------------------------------------
+
+    def _deriv(self, t, x):
+        self.model.u_y = self.u
+        return _accel(self.model, t, x)[0]
+
+    def _restart_phi(self) -> None:
+        self.Phi = np.eye(len(self.idx))
+        self.A = flow_jacobian(self.model, self.t, self.x)
+        self.t_piece = self.t
+        self.t_edge = self.t + self.dt_partition
+
+    def _advance(self, t_next: float) -> None:
+        """Propagate to t_next with the current input, accumulating Φ (Eq. 21)."""
+        self.model.u_y = self.u
+        while self.t < t_next - 1e-12:
+            h = min(t_next, self.t_edge) - self.t
+            h, x, k, _, switch = rk4_advance(self.model, self.t, self.x, self.k_deriv, h)
+            self.t += h
+            self.x, self.k_deriv = x, k
+            if switch is not None:
+                before, after, boundary, direction, x_minus = switch
+                self.Phi = expm(self.A * (self.t - self.t_piece)) @ self.Phi
+                self.Phi = saltation(self.model, self.t, x_minus, boundary, direction,
+                                     before, after) @ self.Phi
+                self.A = flow_jacobian(self.model, self.t, self.x)
+                self.t_piece = self.t
+            if self.t >= self.t_edge - 1e-12:
+                self.Phi = expm(self.A * (self.t - self.t_piece)) @ self.Phi
+                self.A = flow_jacobian(self.model, self.t, self.x)
+                self.t_piece = self.t
+                self.t_edge = self.t + self.dt_partition
+
+    def _apply(self, u: float) -> None:
+        """Record the current tick and hold input u from now on."""
+        self.history.append(_Tick(self.t, list(self.x), list(self.k_deriv), u, self.Phi.copy(),
+                                  self.A.copy(), self.t_piece, self.t_edge))
+        self.u = u
+        self.k_deriv = self._deriv(self.t, self.x)
+
+    def step(self, t_next: float, u: float) -> None:
+        """Advance the virtual yo-yo to ``t_next`` with the pull ``u`` [N] held."""
+        self._apply(u)
+        self._advance(t_next)
+
+    # -- correction -----------------------------------------------------------------------------
+
+    def _rewind_to(self, t_event: float) -> list[_Tick]:
+        """Restore the state at t_event from the history; return the ticks to replay after it."""
+        ticks = list(self.history)
+        i = len(ticks) - 1
+        while i > 0 and ticks[i].t > t_event:
+            i -= 1
+        tick = ticks[i]
+        self.t, self.x, self.u = tick.t, list(tick.x), tick.u
+        self.Phi, self.A = tick.Phi.copy(), tick.A.copy()
+        self.t_piece, self.t_edge = tick.t_piece, tick.t_edge
+        self.k_deriv = self._deriv(self.t, self.x)
+        if t_event > self.t:
+            self._advance(t_event)
+        later = ticks[i + 1:]
+        for _ in range(len(ticks) - i):
+            self.history.pop()
+        return later
+
+    def correct(self, t_event: float, y_t: float, peak_tension: float | None = None,
+                t_detected: float | None = None) -> ObserverUpdate:
+        """Apply the impulsive correction for a bottom measured at ``t_event``.
+
+        Parameters
+        ----------
+        t_event : float
+            Measured bottom time [s] (<= the current time).
+        y_t : float
+            Hand height from the encoder at t_event [m].
+        peak_tension : float, optional
+            Pulse peak [N] (used with ``timing+impulse``).
+        t_detected : float, optional
+            When the detector fired [s] (default: now).
+        """
+        t_now = self.t
+        t_detected = t_now if t_detected is None else t_detected
+        t_event = min(t_event, t_now)
+        replay = self._rewind_to(t_event)
+        k = len(self.updates)
+        interval = t_event - self._last_event_t if self._last_event_t is not None else math.nan
+        z = np.array([self.x[i] for i in self.idx])
+        zb = z[self.block]
+        y = [self.theta_bottom]
+        if self.impulse:
+            p = self.params
+            mag = math.sqrt(max(peak_tension / p.m - p.g, 0.0) / p.r) if peak_tension else abs(zb[1])
+            y.append(math.copysign(mag, zb[1]))
+        innov = np.array(y) - self.C @ zb
+        upd = ObserverUpdate(k=k, t_event=t_event, t_detected=t_detected, status="corrected",
+                             innovation=innov.tolist(), theta_dot_before=zb[1], interval=interval)
+        if abs(innov[0]) > self.gate:
+            expected = self.dt_partition * self.partitions
+            recent = self._last_event_t is not None and t_event - self._last_event_t < 0.5 * expected
+            if recent:
+                upd.status = "rejected"
+            else:
+                upd.status = "resync"
+                direction = -self._last_direction if self._last_direction else math.copysign(1.0, zb[1])
+                zb = np.array([self.theta_bottom, direction * abs(zb[1])])
+        else:
+            Phi_b = self.Phi[np.ix_(self.block, self.block)]
+            try:
+                L = observer_gain(Phi_b, self.C, self.poles)
+            except (ValueError, np.linalg.LinAlgError):
+                # Φ over a very short interval is nearly I and the pair is not (numerically)
+                # observable: such an event (a double pulse) carries no usable information
+                L = None
+                upd.status = "rejected"
+            if L is not None:
+                upd.gain = L.tolist()
+                upd.eigenvalues = sorted(np.linalg.eigvals(Phi_b - L @ self.C @ Phi_b).tolist(),
+                                         key=lambda v: (abs(v), np.angle(v)))
+                zb = zb + L @ innov
+        z[self.block] = zb
+        z[1] = y_t                                   # hand height from the encoder
+        if upd.status != "rejected":
+            for i, v in zip(self.idx, z):
+                self.x[i] = float(v)
+            # the corrected state may sit on the other side of a phase boundary: fine, the
+            # phase is a function of θ alone
+            upd.theta_dot_after = self.x[4]
+            if self._last_event_t is not None and upd.status == "corrected":
+                self.dt_partition = max(interval, 0.05) / self.partitions
+            self._last_event_t = t_event
+            self._last_direction = math.copysign(1.0, self.x[4])
+            self.k_deriv = self._deriv(self.t, self.x)
+            self._restart_phi()
+        else:
+            upd.theta_dot_after = self.x[4]
+        self.updates.append(upd)
+        for tick in replay:                  # the ticks since t_event, with their inputs
+            self._advance(tick.t)
+            self._apply(tick.u)
+        self._advance(t_now)
+        return upd
+
+    # -- the virtual yo-yo ------------------------------------------------------------------------
+
+    @property
+    def theta(self) -> float:
+        return self.x[0]
+
+    @property
+    def theta_dot(self) -> float:
+        return self.x[4]
+
+    @property
+    def phase(self) -> Phase:
+        return self.model.spool.phase(self.x[0])
+
+    @property
+    def hand_height(self) -> float:
+        return self.x[3]
+
+    def centre(self) -> tuple[float, float]:
+        """Virtual yo-yo centre (x, y) [m]."""
+        return self.model.centre_position(self.x)
+
+    def spin_energy(self) -> float:
+        """E = J θ̇_v² / 2 [J] (paper §IV)."""
+        return self.model.spin_energy(self.x)

@@ -1,0 +1,246 @@
+"""The blind closed loop: plant → force sensor → detector → ILO → energy controller → hand.
+
+The controller never sees the yo-yo: per control tick (``run.control_rate``) the robot reads
+its hand encoder and the force sensor, feeds the detector, propagates the observer with the
+total force it commanded on its hand over the last tick (holding servo + pull), corrects the
+observer at each detected bottom, and sets the next pull from the observer's virtual state.
+
+Plants: ``mujoco`` (:class:`yoyo.twin.plant.Plant`, the real one) or ``analytic`` (the model
+itself as a plant, θ_s held: for tests and for checking the loop logic without MuJoCo effects).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import replace
+
+import numpy as np
+
+from yoyo.config import Config
+from yoyo.control.energy import EnergyController
+from yoyo.observer.detector import BottomDetector
+from yoyo.observer.ilo import ImpulsiveLuenbergerObserver
+from yoyo.observer.model import YoyoModel
+from yoyo.observer.simulate import _accel, _Recorder, _scan_step, rk4_advance
+
+__all__ = ["AnalyticPlant", "make_plant", "run_closed_loop", "hand_servo_force"]
+
+
+class AnalyticPlant:
+    """The analytic model (θ_s held, hand on the force-driven slide) behind the plant interface."""
+
+    def __init__(self, cfg: Config, timestep: float = 2.5e-4):
+        self.cfg = cfg
+        self.model = YoyoModel(cfg.yoyo, replace(cfg.model, theta_s="held"),
+                               replace(cfg.hand, mode="force"))
+        self._dt = timestep
+        from yoyo.twin.plant import Sensor
+
+        self.sensor = Sensor(self, cfg)
+        self.reset()
+
+    def reset(self, theta_dot: float = 0.0, theta: float = 0.0) -> None:
+        self.t = 0.0
+        self.x = self.model.initial_state(theta=theta, theta_dot=theta_dot)
+        self.k, self._tension = _accel(self.model, self.t, self.x)
+        self.rec = _Recorder(self.model)
+        self.model.u_y = 0.0
+        self.sensor.reset()
+
+    @property
+    def time(self) -> float:
+        return self.t
+
+    @property
+    def timestep(self) -> float:
+        return self._dt
+
+    def set_hand_force(self, force: float) -> None:
+        self.model.u_y = float(force)
+        self.k, self._tension = _accel(self.model, self.t, self.x)
+
+    def step(self, n: int = 1) -> None:
+        for _ in range(n):
+            h, x1, k1, ten, switch = rk4_advance(self.model, self.t, self.x, self.k, self._dt)
+            if switch is not None:
+                self.rec.switch(self.t + h, x1, switch[0], switch[1])
+            else:
+                _scan_step(self.model, self.rec, self.t, self.x, x1, self.k, k1, h)
+            if self.model.spool.phase(x1[0]) == 1:
+                self.rec._peak = max(self.rec._peak, ten)
+            self.t, self.x, self.k, self._tension = self.t + h, x1, k1, ten
+
+    def theta(self) -> float:
+        return self.x[0]
+
+    def theta_dot(self) -> float:
+        return self.x[4]
+
+    def phase(self) -> int:
+        return int(self.model.spool.phase(self.x[0]))
+
+    def tension(self) -> float:
+        return self._tension
+
+    def hand_position(self) -> float:
+        return self.x[3]
+
+    def hand_velocity(self) -> float:
+        return self.x[7]
+
+    def centre(self) -> np.ndarray:
+        cx, cy = self.model.centre_position(self.x)
+        return np.array([cx, 0.0, cy])
+
+    @property
+    def bottoms(self) -> list[dict]:
+        return self.rec.bottoms
+
+    @property
+    def apexes(self) -> list[dict]:
+        return self.rec.apexes
+
+
+def make_plant(cfg: Config, plant: str = "mujoco"):
+    """The plant for the closed loop, hand on its force-driven slide."""
+    if plant == "analytic":
+        return AnalyticPlant(cfg, timestep=cfg.plant.timestep)
+    from yoyo.twin.plant import Plant
+
+    return Plant.from_config(cfg, hand_mode="force")
+
+
+def hand_servo_force(cfg: Config, y: float, y_dot: float) -> float:
+    """The robot's holding servo on its own hand [N] (what it commands besides the pull)."""
+    h, p = cfg.hand, cfg.yoyo
+    ff = (p.m + p.m_t) * p.g if h.feedforward else 0.0
+    return ff + h.kp * (h.y0 - y) - h.kd * y_dot
+
+
+def _progress(frac: float, width: int = 30) -> None:
+    n = int(frac * width)
+    sys.stderr.write(f"\r  [{'#' * n}{'.' * (width - n)}] {100 * frac:5.1f}%")
+    sys.stderr.flush()
+
+
+def run_closed_loop(cfg: Config, duration: float, plant: str = "mujoco", progress: bool = False,
+                    logger=None) -> dict:
+    """Run the gravity-pull blind for ``duration`` s; return the JSON result (DESIGN §5).
+
+    ``logger``, if given, gets ``tick(t, plant, observer, f_meas, u)`` every control tick and
+    ``event(update_dict)`` at every bottom event (the Rerun recorder implements both).
+    """
+    plant_obj = make_plant(cfg, plant)
+    throw = cfg.run.throw_speed
+    plant_obj.reset(theta_dot=throw)
+    dt_c = 1.0 / cfg.run.control_rate
+    n_sub = max(1, int(round(dt_c / plant_obj.timestep)))
+    dt_c = n_sub * plant_obj.timestep
+    sensor = plant_obj.sensor
+    detector = BottomDetector.from_config(cfg)
+    x0 = None
+    obs = ImpulsiveLuenbergerObserver(cfg, x0=x0)
+    obs.x[4] = throw * (1.0 + cfg.observer.initial_speed_error)
+    obs.k_deriv = obs._deriv(obs.t, obs.x)
+    ctrl = EnergyController(cfg.control, cfg.model_params)
+    # hand encoder history, to read y_t at a (past) event time
+    enc_t: list[float] = []
+    enc_y: list[float] = []
+    events: list[dict] = []
+    status, reason = "ok", ""
+    n_ticks = int(round(duration / dt_c))
+    u = 0.0
+    last_event_t = 0.0
+    report_every = max(1, n_ticks // 100)
+    for i in range(n_ticks):
+        t = plant_obj.time
+        u = ctrl.force(obs.theta, obs.theta_dot, int(obs.phase))
+        plant_obj.set_hand_force(u)
+        obs.step(t + dt_c, u)
+        try:
+            plant_obj.step(n_sub)
+        except RuntimeError as exc:            # a MuJoCo warning: the plant is not trustworthy
+            status, reason = "plant-error", str(exc)
+            break
+        t = plant_obj.time
+        enc_t.append(t)
+        enc_y.append(plant_obj.hand_position())
+        f = sensor.update()
+        ev = detector.update(t, f)
+        if logger is not None:
+            logger.tick(t, plant_obj, obs, f, u)
+        if ev is not None:
+            j = int(np.searchsorted(enc_t, ev["t"]))
+            j = min(max(j, 0), len(enc_t) - 1)
+            upd = obs.correct(ev["t"], enc_y[j], ev.get("peak"), t_detected=t)
+            rec = upd.as_dict()
+            rec.update({"peak_tension": ev.get("peak"), "impulse": ev.get("impulse"),
+                        "width": ev.get("width"), "theta_dot_est": obs_theta_dot_at_event(upd)})
+            if upd.status != "rejected":
+                rec.update(ctrl.on_bottom(ev["t"], upd.theta_dot_after))
+                last_event_t = ev["t"]
+            events.append(rec)
+            if logger is not None:
+                logger.event(rec)
+        if plant_obj.phase() == 0 and plant_obj.theta() <= 0.0:
+            status, reason = "lost", "the yo-yo wound up fully on the right and hit the hand"
+            break
+        if t - last_event_t > 3.0 and t > 3.0:
+            status, reason = "lost", "no bottom for 3 s: the yo-yo died or the detector lost it"
+            break
+        if progress and i % report_every == 0:
+            _progress(i / n_ticks)
+    if progress:
+        _progress(1.0)
+        sys.stderr.write("\n")
+    return _result(cfg, duration, plant, plant_obj, events, status, reason, ctrl)
+
+
+def obs_theta_dot_at_event(upd) -> float:
+    return upd.theta_dot_after
+
+
+def _result(cfg, duration, plant_name, plant, events, status, reason, ctrl) -> dict:
+    true = plant.bottoms
+    true_t = np.array([b["t"] for b in true]) if true else np.zeros(0)
+    bottoms = []
+    for ev in events:
+        if ev["status"] == "rejected":
+            continue
+        b = {"t": ev["t_event"], "t_detected": ev["t_detected"], "peak_tension": ev["peak_tension"],
+             "theta_dot_est": ev["theta_dot_est"], "V": ev.get("V"), "alpha": ev.get("alpha"),
+             "E": ev.get("E"), "E_d": ev.get("E_d"), "status": ev["status"],
+             "innovation": ev["innovation"], "theta_dot": None, "t_true": None}
+        if true_t.size:
+            j = int(np.argmin(np.abs(true_t - ev["t_event"])))
+            if abs(true_t[j] - ev["t_event"]) < 0.2:
+                b["theta_dot"] = true[j]["theta_dot"]
+                b["t_true"] = true[j]["t"]
+                thd = true[j]["theta_dot"]
+                b["theta_dot_error"] = (ev["theta_dot_est"] - thd) / abs(thd)
+        bottoms.append(b)
+    apexes = [{"t": a["t"], "climb": a["climb"], "y": a.get("y")} for a in plant.apexes]
+    result = {"plant": plant_name, "duration": duration, "status": status, "reason": reason,
+              "bottoms": bottoms, "apexes": apexes,
+              "rejected_events": sum(e["status"] == "rejected" for e in events),
+              "true_bottoms": len(true), "E_d": ctrl.E_d}
+    result["summary"] = summarize(result)
+    return result
+
+
+def summarize(result: dict) -> dict:
+    """Bounces, climb mean and spread after the 10th bottom, final V, estimation errors."""
+    b, a = result["bottoms"], result["apexes"]
+    climbs = np.array([x["climb"] for x in a if x["climb"] is not None and np.isfinite(x["climb"])])
+    t10 = b[9]["t"] if len(b) >= 10 else math.inf
+    late = np.array([x["climb"] for x in a
+                     if x["climb"] is not None and np.isfinite(x["climb"]) and x["t"] > t10])
+    errs = np.array([abs(x["theta_dot_error"]) for x in b[3:] if x.get("theta_dot_error") is not None])
+    out = {"bounces": len(b), "climb_mean": float(climbs.mean()) if climbs.size else None,
+           "climb_mean_after_10": float(late.mean()) if late.size else None,
+           "climb_spread_after_10": float(np.max(np.abs(late / late.mean() - 1))) if late.size else None,
+           "final_V": b[-1]["V"] if b else None,
+           "max_theta_dot_error_after_3": float(errs.max()) if errs.size else None,
+           "mean_theta_dot_error_after_3": float(errs.mean()) if errs.size else None}
+    return out

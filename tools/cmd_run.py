@@ -1,0 +1,42 @@
+"""``yoyo run``: the blind gravity-pull closed loop (DESIGN §5)."""
+
+from __future__ import annotations
+
+from yoyo.config import Config
+from yoyo.tools.cli import positive_float
+
+HELP = "closed-loop gravity-pull, blind (force sensor only), on the MuJoCo plant"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--duration", type=positive_float("--duration"), default=30.0, metavar="S",
+                   help="simulated time [s] (default 30)")
+    p.add_argument("--plant", choices=("mujoco", "analytic"), default="mujoco",
+                   help="the real plant (default mujoco; analytic = the model itself, for checks)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def print_summary(res: dict) -> None:
+    s = res["summary"]
+
+    def fmt(v, spec):
+        return "n/a" if v is None else format(v, spec)
+    print(f"closed loop on the {res['plant']} plant, {res['duration']:g} s: status {res['status']}"
+          + (f" ({res['reason']})" if res["reason"] else ""))
+    print(f"  bounces                      {s['bounces']}")
+    print(f"  climb mean (all)             {fmt(s['climb_mean'], '.4f')} m")
+    print(f"  climb mean after 10th bottom {fmt(s['climb_mean_after_10'], '.4f')} m, "
+          f"spread {fmt(s['climb_spread_after_10'], '.1%')}")
+    print(f"  final V                      {fmt(s['final_V'], '.3e')} J^2")
+    print(f"  |theta_dot est. error| after 3rd event: max {fmt(s['max_theta_dot_error_after_3'], '.2%')}, "
+          f"mean {fmt(s['mean_theta_dot_error_after_3'], '.2%')}")
+
+
+def run(args, cfg: Config) -> dict:
+    from yoyo.tools.closed_loop import run_closed_loop
+
+    res = run_closed_loop(cfg, args.duration, plant=args.plant,
+                          progress=not args.no_progress and args.duration >= 20)
+    print_summary(res)
+    res["exit_code"] = 0 if res["status"] == "ok" else 1
+    return res
