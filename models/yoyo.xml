@@ -4,8 +4,9 @@
   The winding string is a kinematic chain (MuJoCo tendons wrap less than one turn):
     hand (vertical slide y_t) -> swing (string angle theta_s, + out-of-plane swing)
     -> twist (torsion about the string axis) -> length (unwound length L, + elastic stretch)
+    -> gimbal (tilt of the axle about the string end: wobble)
     -> pivot (rolling angle phi about the string end) -> lever (lever arm rho)
-    -> gimbal (tilt of the spin axis: wobble) -> yoyo (spin hinge psi; mass m, spin inertia J).
+    -> yoyo (spin hinge psi; mass m, spin inertia J).
   The spool is exact through joint equalities with polycoef (L quadratic, rho linear in psi),
   one set per phase; twin/ switches them at run time (eq_active):
     right       theta = psi            L = r_s psi - l_w psi^2/4pi, rho = r_s - l_w psi/2pi, phi = 0
@@ -76,6 +77,11 @@
             <!-- tension-only elastic string: a soft upper limit (negative solref = stiffness, damping) -->
             <joint name="stretch" type="slide" axis="0 0 -1" range="-1 0" solreflimit="-2000 -0.5"
                    solimplimit="0.0001 0.0001 0.001 0.5 2"/>
+            <!-- wobble: the axle tilts about the horizontal line through the string end that is
+                 perpendicular to the string (always perpendicular to the twist axis) -->
+            <body name="gimbal">
+            <inertial pos="0 0 0" mass="1e-8" diaginertia="1e-12 1e-12 1e-12"/>
+            <joint name="tilt" type="hinge" axis="1 0 0" stiffness="0.005" damping="1e-5"/>
             <body name="pivot">
               <inertial pos="0 0 0" mass="1e-8" diaginertia="1e-12 1e-12 1e-12"/>
               <joint name="pivot" type="hinge" axis="0 1 0"/>
@@ -83,9 +89,6 @@
               <body name="lever">
                 <inertial pos="0 0 0" mass="1e-8" diaginertia="1e-12 1e-12 1e-12"/>
                 <joint name="lever" type="slide" axis="1 0 0"/>
-                <body name="gimbal">
-                  <inertial pos="0 0 0" mass="1e-8" diaginertia="1e-12 1e-12 1e-12"/>
-                  <joint name="tilt" type="hinge" axis="1 0 0" stiffness="0.005" damping="1e-5"/>
                   <body name="yoyo">
                     <!-- spin axis y: J; transverse: J_t = 0.6 J (rim-weighted discs) -->
                     <inertial pos="0 0 0" mass="0.052" diaginertia="3.6e-5 6e-5 3.6e-5"/>
@@ -102,8 +105,8 @@
                           size="0.028 0.006" pos="0 0.008 0" quat="0.7071068 0.7071068 0 0"/>
                     <site name="yoyo_centre" class="string"/>
                   </body>
-                </body>
               </body>
+            </body>
             </body>
           </body>
           </body>

@@ -134,7 +134,11 @@ def build_spec(cfg: Config, hand_mode: str | None = None) -> tuple[mujoco.MjSpec
         _delete_joint(spec, "twist")
     if fx.elastic:
         j = spec.joint("stretch")
-        j.solref_limit = [-p.string_stiffness, -p.string_damping]
+        # negative solref is mass-normalised by the constraint's diagonal (dof_invweight0 with the
+        # tiny solimp d used here): force = -(stiffness k + damping v) / invweight, so scale by
+        # the invweight that set_invweight() writes for this joint
+        w = INVWEIGHT_SCALE / y.m
+        j.solref_limit = [-p.string_stiffness * w, -p.string_damping * w]
     else:
         _delete_joint(spec, "stretch")
         _delete_sensor(spec, "string_elastic_tension")
