@@ -38,6 +38,12 @@ Event features (computed once, when the pulse closes, from its stored samples):
   height [s]; ``baseline`` [N].
 
 :func:`detect` runs the same detector over whole arrays (offline).
+
+Known limitation (measured in the closed loop with ``control.direction=push``): the servo's
+release at the start of the transition puts a ~2.4 N, ~7 ms spike into the tension. Merged with
+the pulse it pulls the centroid ~4 ms early (a steady bias); separated from it by a dip below
+``release`` it is taken as the event (~48 ms early) and the real pulse falls in the refractory
+time. The robot knows when it releases; blanking around its own force steps is not done here.
 """
 
 from __future__ import annotations
