@@ -28,6 +28,7 @@ SUBCOMMANDS = {
     "simulate": "yoyo.tools.cmd_simulate",
     "bench": "yoyo.tools.bench",
     "config": "yoyo.tools.cmd_config",
+    "verify-model": "yoyo.tools.cmd_verify",
 }
 
 

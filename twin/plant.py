@@ -71,6 +71,8 @@ class Sensor:
 
     def reset(self) -> None:
         self.rng = np.random.default_rng(self._seed)
+        self._noise_block: list[float] = []      # drawn 4096 at a time (same numbers, less overhead)
+        self._noise_i = 0
         self._next = 0.0
         self._buffer: list[float] = []
         self._filtered: float | None = None
@@ -95,7 +97,14 @@ class Sensor:
         if len(buf) > self.delay_samples + 1:
             del buf[0]
         delayed = buf[0] if len(buf) > self.delay_samples else buf[0] * 0.0
-        noise = self.rng.normal(0.0, self.noise) if self.noise > 0.0 else 0.0
+        if self.noise > 0.0:
+            if self._noise_i >= len(self._noise_block):
+                self._noise_block = self.rng.normal(0.0, self.noise, 4096).tolist()
+                self._noise_i = 0
+            noise = self._noise_block[self._noise_i]
+            self._noise_i += 1
+        else:
+            noise = 0.0
         self._value = delayed + self.bias + noise
         self.t_sample = t
         return self._value
@@ -154,6 +163,7 @@ class Plant:
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         self._sensordata = self.data.sensordata
         self._eq_active = self.data.eq_active
+        self._warning_number = self.data.warning.number      # a view: updated in place
         self.hand_force_command = 0.0
         self.sensor = Sensor(self, cfg)
         self.reset()
@@ -253,14 +263,17 @@ class Plant:
             thd0 = v[vs] + v[vp]
             # steps that cannot reach an event angle (half the distance at the current rate,
             # and the distance reachable from rest at 100 rad/s^2, which bounds θ̈ here)
+            e0, e1, e2 = ev
             if thd0 >= 0.0:
-                dist = min((e - th0 for e in ev if e > th0), default=math.inf)
+                dist = e0 - th0 if th0 < e0 else (e1 - th0 if th0 < e1 else (e2 - th0 if th0 < e2 else -1.0))
             else:
-                dist = min((th0 - e for e in ev if e < th0), default=math.inf)
-            if dist == math.inf:
+                dist = th0 - e2 if th0 > e2 else (th0 - e1 if th0 > e1 else (th0 - e0 if th0 > e0 else -1.0))
+            if dist < 0.0:
                 k = remaining
             else:
-                k = int(min(0.5 * dist / (abs(thd0) * dt + 1e-300), math.sqrt(dist / 100.0) / dt))
+                a = 0.5 * dist / (abs(thd0) * dt + 1e-300)
+                b = math.sqrt(dist * 0.01) / dt
+                k = int(a if a < b else b)
                 k = 1 if k < 1 else (remaining if k > remaining else k)
             self._ctrl[self._u_fric] = q[self._q_lever]
             if self._twist_coupling:
@@ -280,7 +293,7 @@ class Plant:
                 s = thd0 / (thd0 - thd1)
                 t = d.time - k * dt * (1.0 - s)
                 self._apex(t)
-        w = d.warning.number
+        w = self._warning_number
         if w.any():
             self._raise_warning(w)
 
