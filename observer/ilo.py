@@ -145,10 +145,12 @@ class ImpulsiveLuenbergerObserver:
         self.gate = gate
         self.dt_partition = expected_interval / self.partitions
         self.theta_bottom = self.model.spool.theta_bottom
+        self._theta_end = self.model.spool.theta_end
         self.t = t0
         self.x = list(self.model.initial_state() if x0 is None else x0)
         self.u = 0.0
         self.k_deriv = self._deriv(self.t, self.x)
+        self.tension = _accel(self.model, self.t, self.x)[1]   # predicted string tension [N]
         self._restart_phi()
         self.history: deque[_Tick] = deque(maxlen=max(4, int(history * 2000)))
         self.updates: list[ObserverUpdate] = []
@@ -172,9 +174,14 @@ class ImpulsiveLuenbergerObserver:
         self.model.u_y = self.u
         while self.t < t_next - 1e-12:
             h = min(t_next, self.t_edge) - self.t
-            h, x, k, _, switch = rk4_advance(self.model, self.t, self.x, self.k_deriv, h)
+            h, x, k, ten, switch = rk4_advance(self.model, self.t, self.x, self.k_deriv, h)
             self.t += h
-            self.x, self.k_deriv = x, k
+            if (x[0] < 0.0 and x[4] < 0.0) or (x[0] > self._theta_end and x[4] > 0.0):
+                # wound up fully: the virtual yo-yo hits the hand and stops (no bounce)
+                x[0] = min(max(x[0], 0.0), self._theta_end)
+                x[4] = 0.0
+                k, ten = _accel(self.model, self.t, x)
+            self.x, self.k_deriv, self.tension = x, k, ten
             if switch is not None:
                 before, after, boundary, direction, x_minus = switch
                 self.Phi = expm(self.A * (self.t - self.t_piece)) @ self.Phi
@@ -220,8 +227,24 @@ class ImpulsiveLuenbergerObserver:
             self.history.pop()
         return later
 
+    def theta_at(self, t: float) -> tuple[float, float]:
+        """(θ̂, θ̂̇) of the virtual yo-yo at a recent past time t, from the tick history."""
+        ticks = self.history
+        if not ticks or t >= self.t:
+            return self.x[0], self.x[4]
+        prev = None
+        for tick in reversed(ticks):
+            if tick.t <= t:
+                nxt = prev if prev is not None else _Tick(self.t, self.x, self.k_deriv, 0.0, None, None,
+                                                          0.0, 0.0)
+                w = (t - tick.t) / (nxt.t - tick.t) if nxt.t > tick.t else 0.0
+                return (tick.x[0] + w * (nxt.x[0] - tick.x[0]), tick.x[4] + w * (nxt.x[4] - tick.x[4]))
+            prev = tick
+        return ticks[0].x[0], ticks[0].x[4]
+
     def correct(self, t_event: float, y_t: float, peak_tension: float | None = None,
-                t_detected: float | None = None) -> ObserverUpdate:
+                t_detected: float | None = None, theta_measured: float | None = None,
+                theta_dot_measured: float | None = None) -> ObserverUpdate:
         """Apply the impulsive correction for a bottom measured at ``t_event``.
 
         Parameters
@@ -234,6 +257,14 @@ class ImpulsiveLuenbergerObserver:
             Pulse peak [N] (used with ``timing+impulse``).
         t_detected : float, optional
             When the detector fired [s] (default: now).
+        theta_measured : float, optional
+            The angle the real yo-yo had at t_event [rad]. Default θ_b + π/2 (the bottom). The
+            closed loop passes θ̂ at the time the *same detector* finds in the observer's own
+            predicted tension: detector biases (pulse asymmetry, sensor lag, the hand's own
+            force steps) then cancel between measurement and prediction.
+        theta_dot_measured : float, optional
+            θ̇ from the pulse (``timing+impulse``); default from ``peak_tension`` by the closed
+            form m (g + r θ̇²).
         """
         t_now = self.t
         t_detected = t_now if t_detected is None else t_detected
@@ -243,10 +274,15 @@ class ImpulsiveLuenbergerObserver:
         interval = t_event - self._last_event_t if self._last_event_t is not None else math.nan
         z = np.array([self.x[i] for i in self.idx])
         zb = z[self.block]
-        y = [self.theta_bottom]
+        y = [self.theta_bottom if theta_measured is None else theta_measured]
         if self.impulse:
             p = self.params
-            mag = math.sqrt(max(peak_tension / p.m - p.g, 0.0) / p.r) if peak_tension else abs(zb[1])
+            if theta_dot_measured is not None:
+                mag = abs(theta_dot_measured)
+            elif peak_tension:
+                mag = math.sqrt(max(peak_tension / p.m - p.g, 0.0) / p.r)
+            else:
+                mag = abs(zb[1])
             y.append(math.copysign(mag, zb[1]))
         innov = np.array(y) - self.C @ zb
         upd = ObserverUpdate(k=k, t_event=t_event, t_detected=t_detected, status="corrected",

@@ -152,10 +152,22 @@ def run_closed_loop(cfg: Config, duration: float, plant: str = "mujoco", progres
     n_ticks = int(round(duration / dt_c))
     u = 0.0
     last_event_t = 0.0
+    # The same detector runs on the observer's predicted tension, passed through the sensor's
+    # known low-pass and delay: a real event is paired with the model's own event for the same
+    # pulse, and the real yo-yo is taken to be where the model was at its event (see
+    # ImpulsiveLuenbergerObserver.correct). Unpaired real events fall back to θ_b + π/2.
+    model_det = BottomDetector.from_config(cfg)
+    model_path = _KnownSensorPath(cfg)
+    pending_real: list[dict] = []
+    model_events: list[dict] = []
+    window = cfg.observer.pairing_window
     report_every = max(1, n_ticks // 100)
+    tau = cfg.control.force_tau
+    lag = 1.0 - math.exp(-dt_c / tau) if tau > 0 else 1.0
     for i in range(n_ticks):
         t = plant_obj.time
-        u = ctrl.force(obs.theta, obs.theta_dot, int(obs.phase))
+        u_cmd = ctrl.force(obs.theta, obs.theta_dot, int(obs.phase))
+        u += (u_cmd - u) * lag                 # the actuator's first-order lag
         plant_obj.set_hand_force(u)
         obs.step(t + dt_c, u)
         try:
@@ -170,13 +182,30 @@ def run_closed_loop(cfg: Config, duration: float, plant: str = "mujoco", progres
         ev = detector.update(t, f)
         if logger is not None:
             logger.tick(t, plant_obj, obs, f, u)
+        mev = model_det.update(t, model_path.update(t, obs.tension))
+        if mev is not None:
+            mev["theta"], mev["theta_dot"] = obs.theta_at(mev["t"])
+            model_events.append(mev)
         if ev is not None:
+            pending_real.append(ev)
+        for ev in _due(pending_real, model_events, t, window):
+            mev = ev.pop("_model", None)
             j = int(np.searchsorted(enc_t, ev["t"]))
             j = min(max(j, 0), len(enc_t) - 1)
-            upd = obs.correct(ev["t"], enc_y[j], ev.get("peak"), t_detected=t)
+            th_meas = thd_meas = None
+            if mev is not None:
+                th_meas = mev["theta"]
+                p = cfg.model_params
+                num, den = ev["peak"] / p.m - p.g, mev["peak"] / p.m - p.g
+                if num > 0 and den > 0:
+                    thd_meas = mev["theta_dot"] * math.sqrt(num / den)
+            upd = obs.correct(ev["t"], enc_y[j], ev.get("peak"), t_detected=t,
+                              theta_measured=th_meas, theta_dot_measured=thd_meas)
             rec = upd.as_dict()
             rec.update({"peak_tension": ev.get("peak"), "impulse": ev.get("impulse"),
-                        "width": ev.get("width"), "theta_dot_est": obs_theta_dot_at_event(upd)})
+                        "width": ev.get("width"), "theta_dot_est": upd.theta_dot_after,
+                        "paired": mev is not None,
+                        "model_event_t": None if mev is None else mev["t"]})
             if upd.status != "rejected":
                 rec.update(ctrl.on_bottom(ev["t"], upd.theta_dot_after))
                 last_event_t = ev["t"]
@@ -197,8 +226,52 @@ def run_closed_loop(cfg: Config, duration: float, plant: str = "mujoco", progres
     return _result(cfg, duration, plant, plant_obj, events, status, reason, ctrl)
 
 
-def obs_theta_dot_at_event(upd) -> float:
-    return upd.theta_dot_after
+def _due(pending: list[dict], model_events: list[dict], t: float, window: float) -> list[dict]:
+    """Real events ready to be used now: paired with a model event, or unpaired for too long."""
+    ready = []
+    for ev in list(pending):
+        match = min(model_events, key=lambda m: abs(m["t"] - ev["t"]), default=None)
+        if match is not None and abs(match["t"] - ev["t"]) <= window:
+            model_events.remove(match)
+            ev["_model"] = match
+        elif t - ev["t_detected"] < window:
+            continue                               # the model's pulse may still come
+        pending.remove(ev)
+        ready.append(ev)
+    # model events that no real event can claim any more
+    model_events[:] = [m for m in model_events if t - m["t"] < 2 * window]
+    return ready
+
+
+class _KnownSensorPath:
+    """The deterministic part of the force sensor (sampling, low-pass, delay), which the robot
+    knows, applied to the observer's predicted tension so that both signals look alike."""
+
+    def __init__(self, cfg: Config):
+        s = cfg.sensor
+        self.period = 1.0 / s.rate
+        self.lowpass = s.lowpass
+        self.delay = int(round(s.delay * s.rate))
+        self._next = 0.0
+        self._buf: list[float] = []
+        self._y: float | None = None
+        self._out = 0.0
+
+    def update(self, t: float, value: float) -> float:
+        if t + 1e-12 < self._next:
+            return self._out
+        self._next = (math.floor(t / self.period + 1e-9) + 1) * self.period
+        if self.lowpass > 0:
+            if self._y is None:
+                self._y = value
+            a = 1.0 - math.exp(-2.0 * math.pi * self.lowpass * self.period)
+            self._y += a * (value - self._y)
+            value = self._y
+        self._buf.append(value)
+        if len(self._buf) > self.delay + 1:
+            del self._buf[0]
+        self._out = self._buf[0]
+        return self._out
 
 
 def _result(cfg, duration, plant_name, plant, events, status, reason, ctrl) -> dict:

@@ -256,6 +256,9 @@ class ObserverConfig:
     poles: tuple = _check(_number_list(2, 2), (0.3, 0.35),
                           "the 2 eigenvalues placed for Phi - L C Phi on the (theta, theta_dot) "
                           "error; distinct with 'timing' (one output)")
+    pairing_window: float = _check(_range(0.01, 1.0), 0.25,
+                                   "a real pulse is paired with the model's own pulse within this "
+                                   "time [s]; unpaired after it, the bottom angle is used")
     initial_speed_error: float = _check(_range(-0.9, 10.0), 0.0,
                                         "relative error of the observer's initial theta_dot [-]")
     partitions: int = _check(_integer(1, 10000), 20, "n, partitions of the interval (Eq. 21)")
@@ -305,6 +308,9 @@ class ControlConfig:
     pid_form: str = _check(_choice("incremental", "positional"), "incremental",
                            "Eq. (25) as printed (outer sum: each bottom adds its PID term to alpha) "
                            "or the textbook PID without the outer sum")
+    force_tau: float = _check(_range(0.0, 1.0), 0.02,
+                              "time constant of the hand force actuator [s]: the commanded force "
+                              "reaches the hand through a first-order lag (0: instantaneous)")
     direction: str = _check(_choice("pull", "push"), "pull",
                             "pull: F_y of Eq. (23)/(24) upwards, as printed; push: the same "
                             "magnitude downwards (on a servo-held hand the release at the "
