@@ -20,9 +20,10 @@ phase of the step's start; a step that would cross θ_b or θ_b + π is re-stepp
 bottoms (θ = θ_b + π/2) and apexes (θ̇ = 0) inside a step by cubic Hermite interpolation.
 With the same step the results agree with the Python code to round-off (``tests/test_fast.py``).
 
-Entry points: :class:`FastModel` (``step`` / ``propagate`` per observer tick, ``deriv``,
-``tension``) and :func:`simulate_fast` (a whole run, returning a
-:class:`~yoyo.observer.simulate.Trajectory` like :func:`~yoyo.observer.simulate.simulate`).
+Entry points: :class:`FastModel` (``advance`` in place / ``propagate`` / ``step`` per observer
+tick, ``propagate_zoh`` for many ticks at once, ``deriv``, ``tension``) and :func:`simulate_fast`
+(a whole run, returning a :class:`~yoyo.observer.simulate.Trajectory` like
+:func:`~yoyo.observer.simulate.simulate`).
 The first call in a fresh environment compiles the kernels (a few seconds); ``cache=True``
 stores them next to this file, so later processes only load them (see ``yoyo bench``).
 """
@@ -36,7 +37,7 @@ import numpy as np
 from numba import njit
 
 from yoyo.config import HandConfig, ModelConfig, YoyoParams
-from yoyo.observer.model import Phase, YoyoModel
+from yoyo.observer.model import STATE_NAMES, Phase, YoyoModel
 from yoyo.observer.simulate import Trajectory
 
 __all__ = ["FastModel", "Event", "simulate_fast", "warm_up"]
@@ -53,7 +54,7 @@ _EVW = 12
 # -- sample rows: [t, x0..x7, tension, phase, centre x, centre y] --------------------------------
 _TRW = 13
 # -- status ---------------------------------------------------------------------------------------
-ST_OK, ST_REWOUND_RIGHT, ST_REWOUND_LEFT, ST_DEAD = 0, 1, 2, 3
+ST_OK, ST_REWOUND_RIGHT, ST_REWOUND_LEFT, ST_DEAD, ST_FULL = 0, 1, 2, 3, 4
 
 _REASONS = {
     ST_OK: ("ok", ""),
@@ -151,9 +152,15 @@ def _centre(P, th, ths, phase):
 
 
 @_jit
+def _centre_call(P, th, ths, phase):
+    """:func:`_centre`, not inlined."""
+    return _centre(P, th, ths, phase)
+
+
+@_jit
 def _mass(P, x, phase, Mout):
     """The reduced mass matrix of YoyoModel.mass_and_force into Mout (4x4)."""
-    (_cx, _cy, ax, ay, sx, sy, _aax, _aay, _asx, _asy, _ssx, _ssy, _R) = _centre(P, x[0], x[1], phase)
+    (_cx, _cy, ax, ay, sx, sy, _aax, _aay, _asx, _asy, _ssx, _ssy, _R) = _centre_call(P, x[0], x[1], phase)
     m, kc = P[_M], P[_KC]
     Mout[0, 0] = P[_J] + m * (ax * ax + ay * ay)
     Mout[0, 1] = -kc + m * (ax * sx + ay * sy)
@@ -205,6 +212,12 @@ def _f(P, x, phase, u_y):
     return (x[4], x[5], x[6], x[7], a0, 0.0, 0.0, a3), ten
 
 
+@_jit
+def _f_call(P, x, phase, u_y):
+    """:func:`_f`, not inlined (for the rare call sites: keeps compile time down)."""
+    return _f(P, x, phase, u_y)
+
+
 @_jit_inline
 def _tup(a):
     return (a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7])
@@ -218,7 +231,7 @@ def _store(a, x):
 @_jit
 def _accel(P, x, phase, u_y, out):
     """Array form of :func:`_f`: dx/dt into ``out``; returns the tension."""
-    k, ten = _f(P, _tup(x), phase, u_y)
+    k, ten = _f_call(P, _tup(x), phase, u_y)
     _store(out, k)
     return ten
 
@@ -403,28 +416,32 @@ def _sample(P, tr, ntr, t, x, ten):
     tr[ntr, 9] = ten
     ph = _phase(P, x[0])
     tr[ntr, 10] = ph
-    c = _centre(P, x[0], x[1], ph)
+    c = _centre_call(P, x[0], x[1], ph)
     tr[ntr, 11] = c[0] + x[2]
     tr[ntr, 12] = c[1] + x[3]
     return tr, ntr + 1
 
 
 @_jit
-def _run(P, x, k, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record):
-    """simulate._simulate_rk4 from (t, x, k = dx/dt at x) to t_end; x and k updated in place.
+def _run(P, xt, kt, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record, grow):
+    """simulate._simulate_rk4 from (t, xt, kt = dx/dt at xt; 8-tuples) to t_end.
 
     Events go to ``ev`` (rows [kind, t, a1, a2, x]); with ``record`` every step is sampled into
     ``tr`` and the recorder state ``rs`` = [running peak tension in the transition, centre height
     at the last transition exit (NaN: none), row of the pending bottom (-1: none)] is kept as
     simulate._Recorder does: a bottom row gets its peak tension (a2) when its transition ends.
-    Returns (t, nev, ntr, status, ev, tr).
+    Without ``grow`` the event buffer is never reallocated: the run returns ST_FULL before a step
+    that might overflow it (the caller drains it and continues; that changes no value).
+    Returns (t, xt, kt, nev, ntr, status, ev, tr).
     """
     xa = np.empty(8)                  # array scratch for the (rare) velocity reset
     xb = np.empty(8)
     tb, TB, TL = P[_TBOT], P[_TB], P[_TL]
-    xt, kt = _tup(x), _tup(k)
     status = ST_OK
     while t < t_end - 1e-12:
+        if not grow and nev + 3 > ev.shape[0]:
+            status = ST_FULL
+            break
         h = min(dt, t_end - t)
         phase = _phase(P, xt[0])
         x1 = _rk4(P, xt, h, kt, phase, u_y)
@@ -448,7 +465,8 @@ def _run(P, x, k, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record):
             _switch_velocity(P, xa, boundary + direction * 1e-12, xb)
             x1 = _tup(xb)
             h = hs
-            k1n, ten = _f(P, x1, -1, u_y)
+        k1n, ten = _f(P, x1, -1, u_y)
+        if not math.isnan(boundary):
             after = _phase(P, x1[0])
             ev, nev = _push(ev, nev, EV_SWITCH, t + h, phase, after, x1)
             if record:
@@ -457,17 +475,16 @@ def _run(P, x, k, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record):
                     if pend >= 0:
                         ev[pend, 3] = max(rs[0], ev[pend, 2])
                         rs[2] = -1.0
-                    c = _centre(P, x1[0], x1[1], after)
+                    c = _centre_call(P, x1[0], x1[1], after)
                     rs[1] = c[1] + x1[3]
                 if after == 1:
                     rs[0] = -np.inf
         else:
-            k1n, ten = _f(P, x1, -1, u_y)
             # simulate._scan_step: bottom and apex strictly inside the step
             if (xt[0] < tb) != (x1[0] < tb):
                 s = _hermite_root(xt[0], x1[0], kt[0], k1n[0], h, tb)
                 xe = _interp(xt, x1, kt, k1n, h, s)
-                ten_b = _f(P, xe, -1, u_y)[1]
+                ten_b = _f_call(P, xe, -1, u_y)[1]
                 ev, nev = _push(ev, nev, EV_BOTTOM, t + s * h, ten_b, np.nan, xe)
                 if record:
                     rs[2] = nev - 1            # replaces an earlier pending bottom, as _Recorder
@@ -475,7 +492,7 @@ def _run(P, x, k, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record):
                 s = _hermite_root(xt[4], x1[4], kt[4], k1n[4], h, 0.0)
                 xe = _interp(xt, x1, kt, k1n, h, s)
                 ph = _phase(P, xe[0])
-                c = _centre(P, xe[0], xe[1], ph)
+                c = _centre_call(P, xe[0], xe[1], ph)
                 y = c[1] + xe[3]
                 ev, nev = _push(ev, nev, EV_APEX, t + s * h, y, y - rs[1], xe)
                 apex_dead = ph == 1
@@ -494,34 +511,56 @@ def _run(P, x, k, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record):
         if status != ST_OK:
             ev, nev = _push(ev, nev, EV_STOP, t, status, 0.0, xt)
             break
-    _store(x, xt)
-    _store(k, kt)
-    return t, nev, ntr, status, ev, tr
+    return t, xt, kt, nev, ntr, status, ev, tr
 
 
 @_jit
-def _propagate(P, x, t, t_end, dt, u_y, ev):
-    """The per-tick entry: k recomputed at the start with this tick's u_y, no recording."""
-    k = np.empty(8)
-    _accel(P, x, -1, u_y, k)
+def _tick(P, x, t, t_end, dt, u_y, ev, rs):
+    """The per-tick entry: x (array) advanced in place, k recomputed at the start with this
+    tick's u_y, no recording, no allocation. Returns (t reached, events in ev, status)."""
+    xt = _tup(x)
+    kt = _f_call(P, xt, -1, u_y)[0]
+    rs[0], rs[1], rs[2] = -np.inf, np.nan, -1.0
+    t, xt, kt, nev, _, status, _, _ = _run(P, xt, kt, t, t_end, dt, u_y, ev, 0, ev, 0, rs,
+                                           False, False)
+    _store(x, xt)
+    return t, nev, status
+
+
+@_jit
+def _zoh(P, x, t0, tick, u_seq, dt):
+    """len(u_seq) ticks of length ``tick`` from t0, u_y = u_seq[i] on [t0 + i tick, t0 + (i+1)
+    tick]: the same values as calling _tick once per tick. Returns (t, status, events)."""
+    ev = np.empty((64, _EVW))
     rs = np.array([-np.inf, np.nan, -1.0])
-    tr = np.empty((0, _TRW))
-    t, nev, _, status, ev, _ = _run(P, x, k, t, t_end, dt, u_y, ev, 0, tr, 0, rs, False)
-    return t, nev, status, ev
+    nev = 0
+    t = t0
+    status = ST_OK
+    for i in range(u_seq.shape[0]):
+        xt = _tup(x)
+        kt = _f_call(P, xt, -1, u_seq[i])[0]
+        t, xt, kt, nev, _, status, ev, _ = _run(P, xt, kt, t0 + i * tick, t0 + (i + 1) * tick, dt,
+                                                u_seq[i], ev, nev, ev, 0, rs, False, True)
+        _store(x, xt)
+        if status != ST_OK:
+            break
+    return t, status, ev[:nev]
 
 
 @_jit
 def _simulate(P, x, t, t_end, dt, u_y, n_hint):
     """The whole run of simulate._simulate_rk4 with its recorder."""
-    k = np.empty(8)
-    ten = _accel(P, x, -1, u_y, k)
+    xt = _tup(x)
+    kt, ten = _f_call(P, xt, -1, u_y)
     tr = np.empty((n_hint, _TRW))
     ev = np.empty((64, _EVW))
-    tr, ntr = _sample(P, tr, 0, t, x, ten)
+    tr, ntr = _sample(P, tr, 0, t, xt, ten)
     rs = np.array([-np.inf, np.nan, -1.0])
-    if _phase(P, x[0]) == 1:
+    if _phase(P, xt[0]) == 1:
         rs[0] = ten
-    t, nev, ntr, status, ev, tr = _run(P, x, k, t, t_end, dt, u_y, ev, 0, tr, ntr, rs, True)
+    t, xt, kt, nev, ntr, status, ev, tr = _run(P, xt, kt, t, t_end, dt, u_y, ev, 0, tr, ntr, rs,
+                                               True, True)
+    _store(x, xt)
     pend = int(rs[2])
     if pend >= 0:                         # run ended inside a transition after the bottom
         ev[pend, 3] = max(rs[0], ev[pend, 2])
@@ -545,6 +584,16 @@ class Event(NamedTuple):
     t: float
     x: np.ndarray
     data: dict
+
+
+_F64 = np.dtype(np.float64)
+
+
+def _state(x, copy: bool = False) -> np.ndarray:
+    a = np.array(x, dtype=float) if copy else np.ascontiguousarray(x, dtype=float)
+    if a.shape != (8,):
+        raise ValueError(f"x: expected the 8-vector state {STATE_NAMES}, got shape {a.shape}")
+    return a
 
 
 def _events(rows: np.ndarray, P: np.ndarray) -> tuple[Event, ...]:
@@ -584,22 +633,22 @@ class FastModel:
     """
 
     def __init__(self, params: YoyoParams, model: ModelConfig, hand: HandConfig):
-        self.model = YoyoModel(params, model, hand)
-        self.P = _pack(self.model)
-        self.dt = model.dt
-        self._ev = np.empty((16, _EVW))
-        self._k = np.empty(8)
+        self._bind(YoyoModel(params, model, hand), model.dt)
 
     @classmethod
     def from_model(cls, model: YoyoModel, dt: float = 5e-4) -> FastModel:
         """The fast twin of an existing :class:`YoyoModel` (same parameters and options)."""
         self = cls.__new__(cls)
+        self._bind(model, dt)
+        return self
+
+    def _bind(self, model: YoyoModel, dt: float) -> None:
         self.model = model
         self.P = _pack(model)
-        self.dt = dt
-        self._ev = np.empty((16, _EVW))
+        self.dt = float(dt)
+        self._ev = np.empty((32, _EVW))   # per-tick event buffer (drained when full)
+        self._rs = np.empty(3)
         self._k = np.empty(8)
-        return self
 
     @property
     def spool(self):
@@ -612,32 +661,62 @@ class FastModel:
     def deriv(self, x, u_y: float = 0.0, phase: Phase | None = None) -> np.ndarray:
         """dx/dt (8 floats) at state x with the pull u_y [N]; ``phase`` pins the constraint set."""
         out = np.empty(8)
-        _accel(self.P, np.asarray(x, dtype=float), -1 if phase is None else int(phase), u_y, out)
+        _accel(self.P, _state(x), -1 if phase is None else int(phase), float(u_y), out)
         return out
 
     def tension(self, x, u_y: float = 0.0) -> float:
         """String tension [N] at state x (what the hand's force sensor sees)."""
-        return float(_accel(self.P, np.asarray(x, dtype=float), -1, u_y, self._k))
+        return float(_accel(self.P, _state(x), -1, float(u_y), self._k))
+
+    def advance(self, x: np.ndarray, t0: float, t1: float, u_y: float = 0.0,
+                dt: float | None = None) -> tuple[Event, ...]:
+        """Advance ``x`` (float64 array of 8, modified in place) from t0 to t1, pull u_y held.
+
+        The observer's per-tick call, with the least overhead (no copy; about 1 µs per 1 ms
+        tick, most of it the Python-to-compiled call; see ``yoyo bench``). Steps of at most
+        ``dt`` (default ``model.dt``), shortened to land on phase switches. A ``'stop'`` event
+        (string rewound fully, or dead at the bottom) ends the call early: its ``t`` is where
+        ``x`` was left.
+
+        Returns
+        -------
+        tuple of Event
+            The events in time order (usually empty).
+        """
+        if not (type(x) is np.ndarray and x.dtype == _F64 and x.shape == (8,)):
+            raise TypeError("x: expected a float64 numpy array of shape (8,) (use propagate() "
+                            "for other sequences)")
+        t, t1, dt, u_y = float(t0), float(t1), float(dt or self.dt), float(u_y)
+        events: tuple[Event, ...] = ()
+        while True:
+            t, nev, status = _tick(self.P, x, t, t1, dt, u_y, self._ev, self._rs)
+            if nev:
+                events += _events(self._ev[:nev], self.P)
+            if status != ST_FULL:
+                return events
 
     def propagate(self, x, t0: float, t1: float, dt: float | None = None, u_y: float = 0.0
                   ) -> tuple[np.ndarray, tuple[Event, ...]]:
-        """Propagate state x from t0 to t1 with the pull u_y held (one observer tick, or more).
-
-        Steps of at most ``dt`` (default ``model.dt``), shortened to land on phase switches.
-        Stops early at a ``'stop'`` event (string rewound fully, or dead at the bottom): its
-        ``t`` is where the state was left.
+        """Propagate x from t0 to t1 with the pull u_y held (one tick, or more); x is not changed.
 
         Returns
         -------
         (x_new, events)
-            The 8-vector at t1 (a new array) and the events in time order.
+            The 8-vector at t1 (or where a ``'stop'`` event ended the run) and the events.
         """
-        xn = np.array(x, dtype=float)
-        _, nev, _, ev = _propagate(self.P, xn, float(t0), float(t1), float(dt or self.dt), float(u_y),
-                                   self._ev)
-        if ev is not self._ev:                  # the buffer was grown: keep the larger one
-            self._ev = ev
-        return xn, (_events(ev[:nev], self.P) if nev else ())
+        xn = _state(x, copy=True)
+        return xn, self.advance(xn, t0, t1, u_y, dt)
+
+    def propagate_zoh(self, x, t0: float, tick: float, u_seq, dt: float | None = None
+                      ) -> tuple[np.ndarray, tuple[Event, ...]]:
+        """``len(u_seq)`` ticks of length ``tick`` [s] from t0, the pull zero-order held:
+        u_y = u_seq[i] on [t0 + i tick, t0 + (i + 1) tick]. The same numbers as calling
+        :meth:`advance` tick by tick, in one compiled call (for feed-forward horizons and
+        benchmarks)."""
+        xn = _state(x, copy=True)
+        u = np.ascontiguousarray(u_seq, dtype=float)
+        _, _, ev = _zoh(self.P, xn, float(t0), float(tick), u, float(dt or self.dt))
+        return xn, _events(ev, self.P)
 
     def step(self, x, t: float, h: float, u_y: float = 0.0) -> np.ndarray:
         """x after one interval h from t (phase switches inside handled, events dropped)."""
@@ -712,6 +791,7 @@ def warm_up() -> float:
         fm = FastModel(cfg.model_params, cfg.model, cfg.hand)
         fm.simulate(0.01)
         fm.propagate(fm.initial_state(), 0.0, 1e-3)
+        fm.propagate_zoh(fm.initial_state(), 0.0, 1e-3, [0.0])
         fm.deriv(fm.initial_state())
         fm.tension(fm.initial_state())
     return time.perf_counter() - t0

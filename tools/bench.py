@@ -13,8 +13,14 @@ def run(args, cfg) -> dict:
     from yoyo.tools import benchmarks
 
     result = benchmarks.run_all(cfg, repeat=args.repeat)
+    keys = [*result["ratios"], *result.get("costs", {}), *result.get("errors", {})]
+    w = max(map(len, keys), default=28) + 1
     for key, val in result["ratios"].items():
-        print(f"{key:<28} {val:8.3f}")
+        print(f"{key:<{w}} {val:10.3f}")
     for key, val in result.get("costs", {}).items():
-        print(f"{key:<28} {val:10.3e} s")
+        print(f"{key:<{w}} {val:10.3e} s")
+    for key, val in result.get("errors", {}).items():
+        print(f"{key:<{w}} {val:10.3e}")
+    for key, why in result.get("skipped", {}).items():
+        print(f"skipped {key}: {why}")
     return result
