@@ -14,6 +14,9 @@ def add_arguments(p) -> None:
     p.add_argument("--plant", choices=("mujoco", "analytic"), default="mujoco",
                    help="the real plant (default mujoco; analytic = the model itself, for checks)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from yoyo.tools.rerun_cli import add_arguments as add_rerun_arguments
+
+    add_rerun_arguments(p)
 
 
 def print_summary(res: dict) -> None:
@@ -34,9 +37,12 @@ def print_summary(res: dict) -> None:
 
 def run(args, cfg: Config) -> dict:
     from yoyo.tools.closed_loop import run_closed_loop
+    from yoyo.tools.rerun_cli import finish_run, start_run
 
+    logger = start_run(args, cfg, "run")
     res = run_closed_loop(cfg, args.duration, plant=args.plant,
-                          progress=not args.no_progress and args.duration >= 20)
+                          progress=not args.no_progress and args.duration >= 20, logger=logger)
     print_summary(res)
+    finish_run(logger, res)
     res["exit_code"] = 0 if res["status"] == "ok" else 1
     return res

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from yoyo.config import Config
@@ -19,6 +21,9 @@ def add_arguments(p) -> None:
                    help="analytic integrator: rk4 or a solve_ivp method (default: rk4 with theta_s "
                         "held, Radau with theta_s free)")
     p.add_argument("--csv", metavar="PATH", help="also write the sampled trajectory as CSV")
+    from yoyo.tools.rerun_cli import add_arguments as add_rerun_arguments
+
+    add_rerun_arguments(p)
 
 
 def analytic_trajectory(cfg: Config, duration: float, method: str | None = None):
@@ -56,9 +61,16 @@ def run(args, cfg: Config) -> dict:
     if args.plant == "mujoco":
         if args.method:
             raise UsageError("--method applies to --plant analytic only")
+        from yoyo.tools.rerun_cli import log_simulate, simulate_csv_path
         from yoyo.twin.simulate import simulate_plant
 
-        result = simulate_plant(cfg, args.duration, csv_path=args.csv)
+        csv_path, scratch = simulate_csv_path(args)
+        result = simulate_plant(cfg, args.duration, csv_path=csv_path)
+        try:
+            log_simulate(args, cfg, result, csv_path=csv_path)
+        finally:
+            if scratch:
+                os.unlink(csv_path)
     else:
         model, tr = analytic_trajectory(cfg, args.duration, args.method)
         result = {
@@ -75,7 +87,12 @@ def run(args, cfg: Config) -> dict:
         }
         if args.csv:
             write_atomic(args.csv, trajectory_csv(tr))
+        from yoyo.tools.rerun_cli import log_simulate
+
+        log_simulate(args, cfg, result, model=model, trajectory=tr)
     result["duration"] = args.duration
     print_summary(result)
+    if result.get("rrd"):
+        print(f"Rerun recording: {result['rrd']}  (open it with: rerun {result['rrd']})")
     # a run that stops early is a result, not an error: exit 0 and say so in the JSON
     return result
