@@ -24,8 +24,10 @@ Entry points: :class:`FastModel` (``advance`` in place / ``propagate`` / ``step`
 tick, ``propagate_zoh`` for many ticks at once, ``deriv``, ``tension``) and :func:`simulate_fast`
 (a whole run, returning a :class:`~yoyo.observer.simulate.Trajectory` like
 :func:`~yoyo.observer.simulate.simulate`).
-The first call in a fresh environment compiles the kernels (a few seconds); ``cache=True``
-stores them next to this file, so later processes only load them (see ``yoyo bench``).
+The first call in a fresh environment compiles the kernels (about 30 s on these machines);
+``cache=True`` stores them next to this file (``__pycache__``), so later processes only load
+them (about 0.2 s; :func:`warm_up` does either and says how long it took; ``yoyo bench``
+reports it as ``fast_jit_warmup``). A FastModel is not thread-safe (it owns one event buffer).
 """
 
 from __future__ import annotations
@@ -719,7 +721,8 @@ class FastModel:
         return xn, _events(ev, self.P)
 
     def step(self, x, t: float, h: float, u_y: float = 0.0) -> np.ndarray:
-        """x after one interval h from t (phase switches inside handled, events dropped)."""
+        """x after one RK4 step of length h from t (split where it crosses a phase switch, the
+        reset applied; events dropped; a new array)."""
         return self.propagate(x, t, t + h, h, u_y)[0]
 
     def simulate(self, duration: float, *, x0=None, t0: float = 0.0, dt: float | None = None,
