@@ -118,8 +118,12 @@ class EnergyController:
         One entry per bottom: {t, E, E_d, V, alpha}.
     """
 
-    def __init__(self, control_cfg: ControlConfig, params: YoyoParams):
+    def __init__(self, control_cfg: ControlConfig, params: YoyoParams,
+                 theta_bottom: float | None = None):
         c = control_cfg
+        # the virtual bottom angle, for control.release = 'bottom' (default: the thick model's)
+        self._theta_bottom = params.theta_b + 0.5 * math.pi if theta_bottom is None else theta_bottom
+        self._through = c.release == "bottom"
         self.cfg = c
         self.params = params
         self._half_J = 0.5 * params.J
@@ -165,6 +169,9 @@ class EnergyController:
             if thd >= 0.0:
                 return 0.0
             base = -self._ce * thd
+        elif self._through and ((thd > 0.0 and theta_v < self._theta_bottom)
+                                or (thd < 0.0 and theta_v > self._theta_bottom)):
+            base = self._ce * abs(thd)       # first half of the transition, still falling
         else:
             return 0.0
         if self._half_J * thd * thd >= E_d:

@@ -143,7 +143,7 @@ def run_closed_loop(cfg: Config, duration: float, plant: str = "mujoco", progres
     obs = ImpulsiveLuenbergerObserver(cfg, x0=x0)
     obs.x[4] = throw * (1.0 + cfg.observer.initial_speed_error)
     obs.k_deriv = obs._deriv(obs.t, obs.x)
-    ctrl = EnergyController(cfg.control, cfg.model_params)
+    ctrl = EnergyController(cfg.control, cfg.model_params, theta_bottom=obs.theta_bottom)
     # hand encoder history, to read y_t at a (past) event time
     enc_t: list[float] = []
     enc_y: list[float] = []
@@ -190,6 +190,12 @@ def run_closed_loop(cfg: Config, duration: float, plant: str = "mujoco", progres
             pending_real.append(ev)
         for ev in _due(pending_real, model_events, t, window):
             mev = ev.pop("_model", None)
+            if mev is not None and abs(mev["theta"] - obs.theta_bottom) > SELF_INDUCED_GAP:
+                # the model saw the same pulse away from its bottom: the hand's own force step
+                # (a release) made it, not the yo-yo; it carries no information
+                events.append({"status": "self-induced", "t_event": ev["t"], "t_detected": t,
+                               "model_event_t": mev["t"], "peak_tension": ev.get("peak")})
+                continue
             j = int(np.searchsorted(enc_t, ev["t"]))
             j = min(max(j, 0), len(enc_t) - 1)
             th_meas = thd_meas = None
@@ -224,6 +230,10 @@ def run_closed_loop(cfg: Config, duration: float, plant: str = "mujoco", progres
         _progress(1.0)
         sys.stderr.write("\n")
     return _result(cfg, duration, plant, plant_obj, events, status, reason, ctrl)
+
+
+#: |θ̂ - θ_b - π/2| at the model's own pulse beyond which a paired pulse is self-induced [rad]
+SELF_INDUCED_GAP = 1.0
 
 
 def _due(pending: list[dict], model_events: list[dict], t: float, window: float) -> list[dict]:
@@ -279,7 +289,7 @@ def _result(cfg, duration, plant_name, plant, events, status, reason, ctrl) -> d
     true_t = np.array([b["t"] for b in true]) if true else np.zeros(0)
     bottoms = []
     for ev in events:
-        if ev["status"] == "rejected":
+        if ev["status"] in ("rejected", "self-induced"):
             continue
         b = {"t": ev["t_event"], "t_detected": ev["t_detected"], "peak_tension": ev["peak_tension"],
              "theta_dot_est": ev["theta_dot_est"], "V": ev.get("V"), "alpha": ev.get("alpha"),
@@ -297,6 +307,7 @@ def _result(cfg, duration, plant_name, plant, events, status, reason, ctrl) -> d
     result = {"plant": plant_name, "duration": duration, "status": status, "reason": reason,
               "bottoms": bottoms, "apexes": apexes,
               "rejected_events": sum(e["status"] == "rejected" for e in events),
+              "self_induced_events": sum(e["status"] == "self-induced" for e in events),
               "true_bottoms": len(true), "E_d": ctrl.E_d}
     result["summary"] = summarize(result)
     return result

@@ -308,6 +308,9 @@ class ControlConfig:
     pid_form: str = _check(_choice("incremental", "positional"), "incremental",
                            "Eq. (25) as printed (outer sum: each bottom adds its PID term to alpha) "
                            "or the textbook PID without the outer sum")
+    release: str = _check(_choice("transition", "bottom"), "transition",
+                          "where a fall's force ends: at the start of the transition (the paper) "
+                          "or at the virtual bottom (through the first half of the transition)")
     force_tau: float = _check(_range(0.0, 1.0), 0.02,
                               "time constant of the hand force actuator [s]: the commanded force "
                               "reaches the hand through a first-order lag (0: instantaneous)")
