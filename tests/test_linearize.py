@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from yoyo.config import load_config
-from yoyo.observer.linearize import (flow_jacobian, flow_map, flow_map_jacobian, reduce,
-                                     transition_matrix)
+from yoyo.observer.linearize import flow_jacobian, flow_map, flow_map_jacobian, reduce, transition_matrix
 from yoyo.observer.model import YoyoModel
 
 
