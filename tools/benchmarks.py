@@ -197,6 +197,9 @@ def phi_cost(cfg: Config, repeat: int = 3) -> dict:
 BENCHES: list[Callable[[Config, int], dict] | str] = [
     analytic_vs_solve_ivp,
     phi_cost,
+    "yoyo.twin.bench:bench_plant",                  # twin_vs_bare_mj_step (issue 3)
+    "yoyo.tools.bench_loop:bench_closed_loop",      # closed_loop_vs_plant (issue 4)
+    "yoyo.tools.rerun_log:bench_rerun_logging",     # rerun_logging_slowdown (issue 5)
 ]
 
 

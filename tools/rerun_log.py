@@ -12,7 +12,8 @@ Entity hierarchy (one timeline, ``sim_time``, simulated seconds):
                                  quantity: ``theta``, ``theta_dot``, ``height`` (y and y_t),
                                  ``energy`` (E, E_d), ``V``, ``force`` (measured, true, detected
                                  events), ``error`` (virtual − real), ``control`` (u),
-                                 ``effects`` (MuJoCo only: twist, tilt, stretch, swing, contacts)
+                                 ``effects`` (MuJoCo only, at the 3D rate: twist, tilt, stretch,
+                                 swing, contacts)
 ``events``                       one text log entry per bottom event
 ===============================  ==========================================================
 
@@ -23,7 +24,7 @@ disc's orientation is the rotation θ − θ_s about +y (θ is the spin relative
 MuJoCo chain's spin, pivot and swing hinges compose to the same angle).
 
 Cheap by construction: :meth:`RunLogger.tick` appends one tuple of floats per control tick
-(plus, every ``every_3d``-th tick, the 3D pose), and the buffers go out as columns
+(plus, every ``every_3d``-th tick, the 3D pose and the MuJoCo effects), and the buffers go out as columns
 (``rr.send_columns``) at every bottom event and at :meth:`RunLogger.close`. Derived quantities
 (energies, V, errors, the virtual geometry) are computed vectorised at flush time. Styling and
 geometry are logged once, static.
@@ -408,16 +409,12 @@ class RunLogger:
         if not self._started:
             self._start(plant, observer)
         c = plant.centre()
-        x = observer.x
-        row = (t, plant.theta(), plant.theta_dot(), plant.phase(), plant.tension(),
-               plant.hand_position(), c[0], c[1], c[2], f_meas, u, *x)
-        if self._effects:
-            row = row + tuple(g() for g in self._effects)
-        self._rows.append(row)
+        self._rows.append((t, plant.theta(), plant.theta_dot(), plant.phase(), plant.tension(),
+                           plant.hand_position(), c[0], c[1], c[2], f_meas, u, *observer.x))
         if self._n % self.every_3d == 0:
             if self._mujoco:
                 (top, end), q = self._pose_getters[0](), self._pose_getters[1]()
-                self._pose.append((*top, *end, *q))
+                self._pose.append((*top, *end, *q, *[g() for g in self._effects]))
             else:
                 self._pose.append(tuple(plant.x))
             self._pose_i.append(len(self._rows) - 1)
@@ -482,12 +479,12 @@ class RunLogger:
         _scalars(rec, "plots/control/u", t, a[:, _U])
         _scalars(rec, "plots/error/theta", t, v[:, 0] - a[:, _TH])
         _scalars(rec, "plots/error/theta_dot", t, v[:, 4] - a[:, _THD])
-        for j, name in enumerate(self._effect_names):
-            _scalars(rec, f"plots/effects/{name}", t, a[:, _NBASE + j])
-        # 3D
+        # 3D (and the MuJoCo effects, slow, at the same rate)
         if pose is None:
             return
         tp = t[pose_i]
+        for j, name in enumerate(self._effect_names):
+            _scalars(rec, f"plots/effects/{name}", tp, pose[:, 10 + j])
         vp = v[pose_i]
         z = np.zeros(len(tp))
         hand_v = np.column_stack([vp[:, 2], z, vp[:, 3]])
@@ -593,7 +590,7 @@ def scalar_series(data: dict, path: str) -> tuple[np.ndarray, np.ndarray]:
 
 # -- benchmark -------------------------------------------------------------------------------------
 
-def bench_rerun_logging(cfg, repeat: int = 3, duration: float = 4.0, plant: str = "mujoco") -> dict:
+def bench_rerun_logging(cfg, repeat: int = 3, duration: float = 10.0, plant: str = "mujoco") -> dict:
     """``rerun_logging_slowdown``: closed-loop wall time with the Rerun logger / without.
 
     Same config and run length, side by side in one process, best of ``repeat`` each; the logged
