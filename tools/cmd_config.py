@@ -8,17 +8,26 @@ HELP = "print the effective configuration (every key, value, meaning)"
 
 
 def add_arguments(p) -> None:
-    pass
+    p.add_argument("--markdown", action="store_true",
+                   help="print the keys as the README's markdown table (defaults, not this config)")
+
+
+def markdown_table() -> str:
+    """The README's "Config keys" table, from the dataclasses (the single source)."""
+    rows = ["| key | default | meaning |", "|---|---|---|"]
+    for key, default, doc in describe_keys():
+        rows.append(f"| `{key}` | `{default}` | {doc.replace('|', '/')} |")
+    return "\n".join(rows)
 
 
 def run(args, cfg: Config) -> dict:
-    flat = {}
     data = cfg.to_dict()
+    if args.markdown:
+        print(markdown_table())
+        return {"config": data}
     for key, _default, doc in describe_keys():
         section, name = key.split(".", 1)
-        value = data[section][name]
-        flat[key] = value
-        print(f"{key:<22} {value!s:<14} {doc}")
-    print(f"{'(derived) yoyo.r_s':<22} {cfg.yoyo.r_s:<14.6g} fully wound radius [m]")
-    print(f"{'(derived) yoyo.theta_b':<22} {cfg.yoyo.theta_b:<14.6g} unwinding angle at full length [rad]")
+        print(f"{key:<26} {data[section][name]!s:<16} {doc}")
+    print(f"{'(derived) yoyo.r_s':<26} {cfg.yoyo.r_s:<16.6g} fully wound radius [m]")
+    print(f"{'(derived) yoyo.theta_b':<26} {cfg.yoyo.theta_b:<16.6g} unwinding angle at full length [rad]")
     return {"config": data, "derived": {"r_s": cfg.yoyo.r_s, "theta_b": cfg.yoyo.theta_b}}

@@ -1,0 +1,67 @@
+"""Closed-loop speed relative to the plant loop alone (DESIGN §5 key ``closed_loop_vs_plant``).
+
+Both loops run the same MuJoCo plant (force-driven hand) at the same timestep for the same
+simulated time, side by side in one process: the plant loop is ``set_hand_force`` +
+``step(n)`` + one sensor read per control tick; the closed loop adds the detector, the
+observer (propagation, Φ accumulation, the model's own detector) and the controller.
+``closed_loop_vs_plant`` = plant-loop time / closed-loop time (1: the loop costs nothing).
+The cost of one event update (``ImpulsiveLuenbergerObserver.correct``) is timed on its own.
+"""
+
+from __future__ import annotations
+
+import time
+
+from yoyo.config import Config
+
+__all__ = ["bench_closed_loop"]
+
+DURATION = 5.0
+
+
+def _best(fn, repeat):
+    best = float("inf")
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def bench_closed_loop(cfg: Config, repeat: int = 3) -> dict:
+    from yoyo.observer.ilo import ImpulsiveLuenbergerObserver
+    from yoyo.tools.closed_loop import make_plant, run_closed_loop
+
+    plant = make_plant(cfg, "mujoco")
+    n_sub = max(1, int(round((1.0 / cfg.run.control_rate) / plant.timestep)))
+    n_ticks = int(round(DURATION * cfg.run.control_rate))
+
+    def plant_loop():
+        plant.reset(theta_dot=cfg.run.throw_speed)
+        for _ in range(n_ticks):
+            plant.set_hand_force(0.0)
+            plant.step(n_sub)
+            plant.sensor.update()
+
+    def closed_loop():
+        run_closed_loop(cfg, DURATION, plant="mujoco")
+
+    t_plant = _best(plant_loop, repeat)
+    t_loop = _best(closed_loop, repeat)
+
+    # one event update: the observer 0.95 s into a run, corrected at a bottom 50 ms ago
+    obs = ImpulsiveLuenbergerObserver(cfg)
+    t = 0.0
+    for _ in range(545):
+        t = round(t + 1e-3, 9)
+        obs.step(t, 0.0)
+    state = (list(obs.x), obs.t)
+
+    def one_update():
+        obs.correct(t - 0.05, 0.0)
+
+    t_upd = _best(one_update, 1)
+    del state
+    return {"ratios": {"closed_loop_vs_plant": t_plant / t_loop},
+            "costs": {"closed_loop_tick": t_loop / n_ticks, "plant_loop_tick": t_plant / n_ticks,
+                      "observer_event_update": t_upd}}
