@@ -139,8 +139,60 @@ class EnergyController:
         self._prev_dxi: float | None = None
         self._prev_t: float | None = None
         self.history: list[dict] = []
+        self._shaped = c.law == "shaped"
+        self._width = c.release_width
+        self._deficit = c.xi == "deficit"
+        self._sensor_trigger = c.release_trigger == "sensor"
+        self._t_release: float | None = None
+        self._f_release = 0.0
+        self._done = False
 
-    def force(self, theta_v: float, theta_dot_v: float, phase_v: int) -> float:
+    def _shaped_force(self, theta_v: float, thd: float, t: float, onset: bool) -> float:
+        """The shaped law: sign × α × bracket(|θ̇|) × a smooth fade (see the module docstring)."""
+        if thd > 0.0:
+            d = self._theta_bottom - theta_v
+        elif thd < 0.0:
+            d = theta_v - self._theta_bottom
+        else:
+            return 0.0
+        w = self._width
+        if self._sensor_trigger:
+            if d > w:
+                self._t_release = None           # a new fall: re-arm
+                self._done = False
+            if self._done:
+                return 0.0
+            if self._t_release is None:
+                if d > 0.5 * math.pi and not (onset and d < w):
+                    base = self._ce * abs(thd) - self._cw * thd * thd
+                    return self._limit(self._sign * self.alpha * base)
+                # the measured pulse has begun (or the model is well into its transition)
+                self._t_release = t
+                self._f_release = self._sign * self.alpha * (self._ce * abs(thd)
+                                                             - self._cw * thd * thd)
+            s = (t - self._t_release) / self.cfg.release_time
+            if s >= 1.0:
+                self._done = True
+                return 0.0
+            return self._limit(self._f_release * 0.5 * (1.0 + math.cos(math.pi * s)))
+        if d <= 0.0:                       # past the virtual bottom: climbing, no force
+            return 0.0
+        base = self._ce * abs(thd) - self._cw * thd * thd
+        if d < w:
+            base *= 0.5 * (1.0 - math.cos(math.pi * d / w))
+        return self._limit(self._sign * self.alpha * base)
+
+    def _limit(self, f: float) -> float:
+        mx = self._max
+        return mx if f > mx else (-mx if f < -mx else f)
+
+    def _unused(self, base):
+        f = self._sign * self.alpha * base
+        mx = self._max
+        return mx if f > mx else (-mx if f < -mx else f)
+
+    def force(self, theta_v: float, theta_dot_v: float, phase_v: int, t: float = 0.0,
+              onset: bool = False) -> float:
         r"""The control force on the hand beyond holding, :math:`F_y` [N] (zero-order hold).
 
         Parameters
@@ -161,6 +213,8 @@ class EnergyController:
         if E_d is None:
             return 0.0
         thd = theta_dot_v
+        if self._shaped:
+            return self._shaped_force(theta_v, thd, t, onset)
         if phase_v == _RIGHT:
             if thd <= 0.0:
                 return 0.0
@@ -202,9 +256,10 @@ class EnergyController:
         c = self.cfg
         E = self.energy(theta_dot_v)
         if self.E_d is None:
-            self.E_d = E
+            self.E_d = c.E_d_ratio * E
         V = 0.5 * (E - self.E_d) ** 2
-        dxi = V - c.xi_target
+        xi = (self.E_d - E) / self.E_d if self._deficit else V
+        dxi = xi - c.xi_target
         self._sum_dxi += dxi
         deriv = 0.0
         if self._prev_dxi is not None and t > self._prev_t:
@@ -215,8 +270,10 @@ class EnergyController:
             alpha = c.alpha0 + self._acc
         else:
             alpha = c.alpha0 + term
+        if alpha < 1.0 and dxi < 0.0 and not self._incremental:
+            self._sum_dxi -= dxi            # anti-windup: no integration while clamped at 1
         self.alpha = max(1.0, alpha)
         self._prev_dxi, self._prev_t = dxi, t
-        out = {"t": t, "V": V, "alpha": self.alpha, "E": E, "E_d": self.E_d}
+        out = {"t": t, "V": V, "xi": xi, "alpha": self.alpha, "E": E, "E_d": self.E_d}
         self.history.append(out)
         return out

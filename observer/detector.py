@@ -115,6 +115,11 @@ class BottomDetector:
 
     # ------------------------------------------------------------------------------------------
 
+    @property
+    def onset(self) -> bool:
+        """True while a pulse is open and has been above ``threshold`` (known in real time)."""
+        return self._open and self._above > 0.0
+
     def update(self, t: float, f: float) -> dict | None:
         """Feed one force sample; return an event dict when a pulse has just closed, else None.
 

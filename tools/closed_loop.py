@@ -166,7 +166,7 @@ def run_closed_loop(cfg: Config, duration: float, plant: str = "mujoco", progres
     lag = 1.0 - math.exp(-dt_c / tau) if tau > 0 else 1.0
     for i in range(n_ticks):
         t = plant_obj.time
-        u_cmd = ctrl.force(obs.theta, obs.theta_dot, int(obs.phase))
+        u_cmd = ctrl.force(obs.theta, obs.theta_dot, int(obs.phase), t, detector.onset)
         u += (u_cmd - u) * lag                 # the actuator's first-order lag
         plant_obj.set_hand_force(u)
         obs.step(t + dt_c, u)

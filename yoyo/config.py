@@ -194,8 +194,8 @@ class HandConfig:
                        "fixed: hand clamped at y0; force: slide driven by servo + control force")
     x0: float = _check(_range(-10, 10), 0.0, "hand x position [m]")
     y0: float = _check(_range(-10, 10), 0.0, "hand rest height and servo reference [m]")
-    kp: float = _check(nonnegative, 2000.0, "holding servo stiffness [N/m]")
-    kd: float = _check(nonnegative, 20.0, "holding servo damping [N s/m]")
+    kp: float = _check(nonnegative, 300.0, "holding servo stiffness [N/m]")
+    kd: float = _check(nonnegative, 6.0, "holding servo damping [N s/m]")
     feedforward: bool = _check(_boolean, True,
                                "servo adds the static weight (m + m_t) g, as a robot would")
 
@@ -281,7 +281,7 @@ class DetectorConfig:
                               "an excursion longer than this is a baseline step, not a pulse [s]")
     end_hold: float = _check(_range(0.0, 1.0), 0.005,
                              "time below baseline + release that closes a pulse [s]")
-    refractory: float = _check(_range(0.0, 10.0), 0.2,
+    refractory: float = _check(_range(0.0, 10.0), 0.05,
                                "no new pulse this long after an event [s] (bottoms come every "
                                "~0.95 s; ~0.4 s at a 1 cm climb)")
     baseline_tau: float = _check(positive, 0.5, "time constant of the adaptive baseline [s]")
@@ -297,27 +297,45 @@ class DetectorConfig:
 class ControlConfig:
     """The energy controller (paper §IV, Eq. 23-25)."""
 
-    alpha0: float = _check(nonnegative, 30.0, "alpha_0 of Eq. (25) (alpha is clamped to >= 1)")
-    kp: float = _check(nonnegative, 30.0, "K_p of Eq. (25) [1/J^2] (xi_k = V is in J^2)")
-    ki: float = _check(nonnegative, 0.1, "K_i of Eq. (25) [1/J^2]")
-    kd: float = _check(nonnegative, 5.0, "K_d of Eq. (25) [s/J^2]")
+    alpha0: float = _check(nonnegative, 190.0, "alpha_0 of Eq. (25) (alpha is clamped to >= 1)")
+    kp: float = _check(nonnegative, 300.0, "K_p of Eq. (25) (units of 1/xi: 1/J^2 with xi=V)")
+    ki: float = _check(nonnegative, 60.0, "K_i of Eq. (25) (units of 1/xi)")
+    kd: float = _check(nonnegative, 0.0, "K_d of Eq. (25) (units of s/xi)")
     max_force: float = _check(positive, 5.0, "bound on the controller's force |F_y| [N]")
     E_d: float | None = _check(_optional(positive), None,
                                "target spin energy [J]; null: the energy at the first bottom")
     xi_target: float = _check(nonnegative, 0.0, "xi_* of Eq. (25), the target of V at bottoms [J^2]")
-    pid_form: str = _check(_choice("incremental", "positional"), "incremental",
+    pid_form: str = _check(_choice("incremental", "positional"), "positional",
                            "Eq. (25) as printed (outer sum: each bottom adds its PID term to alpha) "
                            "or the textbook PID without the outer sum")
     release: str = _check(_choice("transition", "bottom"), "transition",
                           "where a fall's force ends: at the start of the transition (the paper) "
                           "or at the virtual bottom (through the first half of the transition)")
-    force_tau: float = _check(_range(0.0, 1.0), 0.02,
+    force_tau: float = _check(_range(0.0, 1.0), 0.01,
                               "time constant of the hand force actuator [s]: the commanded force "
                               "reaches the hand through a first-order lag (0: instantaneous)")
-    direction: str = _check(_choice("pull", "push"), "pull",
+    direction: str = _check(_choice("pull", "push"), "push",
                             "pull: F_y of Eq. (23)/(24) upwards, as printed; push: the same "
                             "magnitude downwards (on a servo-held hand the release at the "
                             "transition then lifts the hand under high tension)")
+    law: str = _check(_choice("paper", "shaped"), "shaped",
+                      "paper: Eq. (23)/(24) gated by E < E_d at every tick, cut at the release; "
+                      "shaped: the same bracket x alpha with no E gate, faded out by a raised "
+                      "cosine over control.release_width before the virtual bottom")
+    release_width: float = _check(_range(0.0, 10.0), 3.0,
+                                  "shaped law: the angle before the virtual bottom over which the "
+                                  "force fades to zero (raised cosine) [rad]")
+    release_trigger: str = _check(_choice("model", "sensor"), "sensor",
+                                  "shaped law: fade by the virtual angle (model), or in time from "
+                                  "the onset of the measured bottom pulse (sensor), armed within "
+                                  "control.release_width of the virtual bottom")
+    release_time: float = _check(_range(0.001, 1.0), 0.04,
+                                 "shaped law, sensor trigger: duration of the raised-cosine fade [s]")
+    xi: str = _check(_choice("V", "deficit"), "deficit",
+                     "xi_k of Eq. (25): V = (E - E_d)^2 / 2 [J^2] (the paper), or the signed "
+                     "relative deficit (E_d - E) / E_d [-]")
+    E_d_ratio: float = _check(_range(0.0, 2.0, lo_open=True), 0.85,
+                              "with control.E_d null: E_d = this x the energy at the first bottom")
 
 
 @dataclass(frozen=True)

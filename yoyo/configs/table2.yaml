@@ -16,8 +16,11 @@ model:
   theta_s: free
   coupling: exact
   left_length: mirror
-control:            # the paper's gains (§V-B)
-  alpha0: 30.0
-  kp: 30.0
-  ki: 0.1
-  kd: 5.0
+control:            # retuned for the servo-held twin (control/energy.py docstring); the paper's
+                    # law and gains (§V-B): --set control.law=paper control.direction=pull
+                    # control.xi=V control.pid_form=incremental control.E_d_ratio=1
+                    # control.alpha0=30 control.kp=30 control.ki=0.1 control.kd=5
+  alpha0: 190.0
+  kp: 300.0
+  ki: 60.0
+  kd: 0.0
