@@ -58,6 +58,44 @@ Decisions on what the paper leaves open
   The release is a servo transient: it puts a ~2.4 N, ~7 ms spike into the sensed tension at
   the start of the transition, which the bottom detector sees (see its notes).
 
+The shipped default: the shaped law (``control.law = shaped``)
+-------------------------------------------------------------
+The paper's law (``control.law=paper control.direction=pull control.xi=V
+control.pid_form=incremental control.E_d_ratio=1`` with α0 = 30, K_p = 30, K_i = 0.1, K_d = 5)
+stays available; it does not sustain our twin (above). What the default changes, and why
+(numbers measured with ``yoyo run`` on the full MuJoCo plant, TABLE II):
+
+1. **Push** (``direction=push``), magnitude α × the Eq. (23)/(24) bracket at the current
+   |θ̇_v|: it grows from zero at the apex with θ̇_v, so the hand sinks slowly while the tension
+   is low (~0.47 N) during the fall.
+2. **No per-tick E < E_d gate.** Cutting the push mid-fall is a force step that rings the
+   hand/string (a ~1.3 N spike and dip the detector takes for a bottom). The energy is held by
+   α instead (item 4).
+3. **Smooth release on the measured pulse** (``release_trigger=sensor``): the push fades out by
+   a raised cosine over ``release_time`` (40 ms) from the moment the force sensor shows the
+   bottom pulse has begun (:attr:`BottomDetector.onset`, armed only within
+   ``release_width`` = 3 rad of the virtual bottom; without an onset the fade starts a quarter
+   turn before the virtual bottom). The hand then rises through the high-tension part of the
+   pulse: on the full plant ~4.5 mJ enters per pulse (∫T dy_t over ±60 ms) against ~2.7 mJ
+   spent lowering the hand during the fall. Timing the fade from the *model* instead
+   (``release_trigger=model``, a fade over ``release_width`` before the virtual bottom) left
+   the lift ~15-30 ms after the real peak: the observer's model is late there (it loses less
+   energy than the plant, so it climbs higher and comes back later), and only ~2 mJ entered.
+4. **Signed energy loop** (``xi=deficit``, ``pid_form=positional``): ξ_k = (E_d − E_k)/E_d
+   and α = α0 + K_p ξ_k + K_i Σξ_j (+ K_d Δξ/Δt, 0 by default), with no integration while α
+   is clamped at 1. V ≥ 0 loses the sign, so with ξ = V α can only grow; with the signed
+   deficit the integral finds the α that balances the losses (~185-195 on the full plant,
+   where the open loop loses ~11 % of E per half cycle). α0 = 190 starts near it; K_p = 300,
+   K_i = 60 (per unit relative deficit) settle in ~5 bottoms; K_p = 1000, K_i = 100 made α
+   follow the ~1 % estimate noise and the climbs spread ±5 %.
+5. **E_d = 0.85 × the energy at the first bottom** (``E_d_ratio``): the first bottom's energy
+   is that of a fall from the fully wound state, so holding it means climbing back into the
+   hand; any overshoot winds the yo-yo fully and the trick is lost.
+6. **A softer holding servo** (``hand.kp = 300 N/m, hand.kd = 6 N s/m``, was 2000 / 20): a
+   push of ~2 N then moves the hand ~6-7 mm (the lift that does the work), and with the
+   yo-yo's ~0.05 kg the hand/yo-yo mode (~12 Hz) is well damped (ζ ≈ 0.7), so the release
+   does not ring. ``control.force_tau`` = 10 ms (was 20 ms).
+
 References
 ----------
 S. Kojima and M. Iwase, "Yo-yo Motion Control based on Impulsive Luenberger Observer", §IV.
@@ -183,11 +221,6 @@ class EnergyController:
         return self._limit(self._sign * self.alpha * base)
 
     def _limit(self, f: float) -> float:
-        mx = self._max
-        return mx if f > mx else (-mx if f < -mx else f)
-
-    def _unused(self, base):
-        f = self._sign * self.alpha * base
         mx = self._max
         return mx if f > mx else (-mx if f < -mx else f)
 

@@ -44,6 +44,11 @@ release at the start of the transition puts a ~2.4 N, ~7 ms spike into the tensi
 the pulse it pulls the centroid ~4 ms early (a steady bias); separated from it by a dip below
 ``release`` it is taken as the event (~48 ms early) and the real pulse falls in the refractory
 time. The robot knows when it releases; blanking around its own force steps is not done here.
+The shipped controller (``control.law=shaped``) avoids such steps altogether: it fades its push
+out smoothly, starting at :attr:`BottomDetector.onset` (the measured pulse has risen above
+``threshold``: known in real time, ~25 ms before the peak). ``refractory`` is 0.05 s (was
+0.2 s): long enough that one pulse never gives two events, short enough that a transient just
+before a pulse cannot hide it.
 """
 
 from __future__ import annotations

@@ -14,6 +14,13 @@ from yoyo.observer.model import Phase, YoyoModel
 from yoyo.observer.simulate import _rk4
 
 P = YoyoParams()                       # TABLE II
+#: the paper's law and gains (§IV, §V-B); the shipped defaults are the shaped law (see below)
+PAPER = dict(law="paper", direction="pull", xi="V", pid_form="incremental", E_d_ratio=1.0,
+             alpha0=30.0, kp=30.0, ki=0.1, kd=5.0)
+
+
+def paper_cfg(**kw):
+    return ControlConfig(**{**PAPER, **kw})
 RIGHT, TRANSITION, LEFT = Phase.RIGHT, Phase.TRANSITION, Phase.LEFT
 
 
@@ -29,7 +36,7 @@ def eq24(thd, p=P):
 
 def armed(E_d=0.05, **kw):
     """A controller with a known E_d (0.05 J: θ̇_d = sqrt(2 E_d / J) = 40.8 rad/s)."""
-    return EnergyController(ControlConfig(E_d=E_d, **kw), P)
+    return EnergyController(paper_cfg(E_d=E_d, **kw), P)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -37,7 +44,7 @@ def armed(E_d=0.05, **kw):
 
 
 def test_force_zero_before_first_bottom_when_E_d_unset():
-    c = EnergyController(ControlConfig(), P)
+    c = EnergyController(paper_cfg(), P)
     assert c.E_d is None
     assert c.force(1.0, 20.0, RIGHT) == 0.0
     out = c.on_bottom(0.5, 39.0)
@@ -107,7 +114,7 @@ SCRIPT = [(1.0, math.sqrt(0.5)), (2.0, 0.0), (4.0, 1.0)]
     ("positional", [2.1875, 2.90625, 2.25]),
 ])
 def test_alpha_law_scripted(form, expected):
-    c = EnergyController(ControlConfig(alpha0=2.0, kp=1.0, ki=0.5, kd=0.25, E_d=1.0, pid_form=form), J2)
+    c = EnergyController(paper_cfg(alpha0=2.0, kp=1.0, ki=0.5, kd=0.25, E_d=1.0, pid_form=form), J2)
     got = [c.on_bottom(t, thd) for t, thd in SCRIPT]
     assert [g["V"] for g in got] == pytest.approx([0.125, 0.5, 0.0], abs=1e-15)
     assert [g["alpha"] for g in got] == pytest.approx(expected, abs=1e-12)
@@ -117,15 +124,15 @@ def test_alpha_law_scripted(form, expected):
 def test_alpha_clamped_at_one_on_output_only():
     # Kd alone: ξ = 0.5, 0, 0.5 at t = 1, 2, 3 -> increments 0, -5, +5.
     # Raw α: 1, -4, 1; the clamp gives 1, 1, 1 and does not wind the sum (third stays 1, not 6).
-    c = EnergyController(ControlConfig(alpha0=1.0, kp=0.0, ki=0.0, kd=10.0, E_d=1.0), J2)
+    c = EnergyController(paper_cfg(alpha0=1.0, kp=0.0, ki=0.0, kd=10.0, E_d=1.0), J2)
     alphas = [c.on_bottom(t, thd)["alpha"] for t, thd in [(1.0, 0.0), (2.0, 1.0), (3.0, 0.0)]]
     assert alphas == [1.0, 1.0, 1.0]
-    assert EnergyController(ControlConfig(alpha0=0.0), P).alpha == 1.0
+    assert EnergyController(paper_cfg(alpha0=0.0), P).alpha == 1.0
 
 
 def test_paper_gains_barely_move_alpha_in_si_units():
     # the documented observation: V is in J², ~1e-5 for a 10 % energy deficit at 0.047 J
-    c = EnergyController(ControlConfig(), P)           # α0=30, Kp=30, Ki=0.1, Kd=5
+    c = EnergyController(paper_cfg(), P)           # α0=30, Kp=30, Ki=0.1, Kd=5
     c.on_bottom(0.5, 39.5)
     out = c.on_bottom(1.45, 39.5 * math.sqrt(0.9))
     assert out["V"] == pytest.approx(0.5 * (0.1 * 0.5 * P.J * 39.5 ** 2) ** 2, rel=1e-9)
@@ -194,7 +201,8 @@ def run_true_state(cfg, ctrl, duration, tick=1e-3):
 # spin friction (~7 % of E per half cycle), and E_d below the first bottom's energy so that an
 # overshoot does not wind the yo-yo into the hand.
 SMOKE = ["model.theta_s=held", "hand.kp=200", "hand.kd=5", "control.direction=push",
-         "control.alpha0=100", "control.E_d=0.04"]
+         "control.alpha0=100", "control.E_d=0.04", "control.law=paper", "control.xi=V",
+         "control.pid_form=incremental", "control.kp=30", "control.ki=0.1", "control.kd=5"]
 
 
 @pytest.mark.slow
@@ -215,3 +223,79 @@ def test_smoke_sustains_where_open_loop_decays():
     assert len(w) >= 28                         # ~0.95 s per half cycle, for all of the 30 s
     assert np.all(np.abs(tail / tail.mean() - 1.0) < 0.03)
     assert tail[-5:].mean() > 0.97 * tail[:5].mean()
+
+
+# ----------------------------------------------------------------------------------------------
+# the shaped law (the shipped default): push, smooth release, signed energy-deficit PI
+
+THB = EnergyController(ControlConfig(), P)._theta_bottom        # the virtual bottom angle
+
+
+def shaped(**kw):
+    return EnergyController(ControlConfig(**{"E_d": 0.05, **kw}), P)
+
+
+def test_shaped_push_during_fall_zero_in_climb_and_apex():
+    c = shaped(release_trigger="model")
+    f = c.force(THB - 5.0, 30.0, RIGHT)
+    assert f == pytest.approx(-c.alpha * eq23(30.0), rel=1e-12)        # downwards
+    assert c.force(THB + 5.0, -30.0, LEFT) == pytest.approx(f, rel=1e-12)
+    assert c.force(THB - 5.0, -30.0, RIGHT) == 0.0                     # right climb
+    assert c.force(THB + 5.0, 30.0, LEFT) == 0.0                       # left climb
+    assert c.force(THB - 5.0, 0.0, RIGHT) == 0.0                       # apex
+    assert c.force(THB + 0.01, 30.0, TRANSITION) == 0.0                # just past the bottom
+
+
+def test_shaped_model_release_is_a_smooth_fade_to_the_bottom():
+    c = shaped(release_trigger="model", release_width=2.0)
+    full = c.force(THB - 2.0, 30.0, RIGHT)
+    d = np.linspace(2.0, 0.0, 41)
+    f = np.array([c.force(THB - x, 30.0, RIGHT) for x in d])
+    assert f[0] == pytest.approx(full) and f[-1] == 0.0
+    assert np.all(np.diff(np.abs(f)) <= 1e-15)                         # monotone fade
+    assert f[20] == pytest.approx(0.5 * full, rel=1e-9)                # raised cosine
+
+
+def test_shaped_sensor_release_starts_at_the_pulse_onset_and_rearms():
+    c = shaped(release_trigger="sensor", release_width=3.0, release_time=0.04)
+    full = c.force(THB - 2.5, 30.0, RIGHT, t=1.0, onset=False)
+    assert full < 0.0
+    # an onset outside the armed window is ignored
+    assert c.force(THB - 4.0, 30.0, RIGHT, t=1.0, onset=True) < 0.0
+    f0 = c.force(THB - 2.5, 30.0, RIGHT, t=1.00, onset=True)            # the pulse begins
+    assert f0 == pytest.approx(full)
+    assert c.force(THB - 2.0, 30.0, RIGHT, t=1.02, onset=True) == pytest.approx(0.5 * full)
+    assert c.force(THB - 1.0, 30.0, RIGHT, t=1.05, onset=False) == 0.0
+    assert c.force(THB - 1.0, 30.0, RIGHT, t=1.10, onset=False) == 0.0  # stays released
+    assert c.force(THB + 5.0, -30.0, LEFT, t=2.0) < 0.0                 # the next fall re-arms
+
+
+def test_shaped_sensor_release_falls_back_to_the_model():
+    c = shaped(release_trigger="sensor", release_time=0.04)
+    assert c.force(THB - 2.0, 30.0, RIGHT, t=1.0) < 0.0
+    f = c.force(THB - 0.5 * math.pi + 1e-6, 30.0, RIGHT, t=1.0)       # no onset seen
+    assert f < 0.0
+    assert c.force(THB - 0.1, 30.0, RIGHT, t=1.05) == 0.0
+
+
+def test_deficit_pi_signed_and_E_d_ratio():
+    c = EnergyController(ControlConfig(E_d_ratio=0.8, alpha0=100.0, kp=10.0, ki=1.0, kd=0.0), P)
+    out = c.on_bottom(0.5, 40.0)
+    E1 = 0.5 * P.J * 40.0 ** 2
+    assert c.E_d == pytest.approx(0.8 * E1)
+    xi1 = (0.8 * E1 - E1) / (0.8 * E1)                  # -0.25: above target
+    assert out["xi"] == pytest.approx(xi1)
+    assert c.alpha == pytest.approx(100.0 + 10.0 * xi1 + 1.0 * xi1)
+    thd_low = math.sqrt(2 * 0.7 * E1 / P.J)             # below target: alpha rises
+    a_before = c.alpha
+    c.on_bottom(1.5, thd_low)
+    assert c.alpha > a_before
+
+
+def test_deficit_pi_antiwindup_at_alpha_one():
+    c = EnergyController(ControlConfig(E_d=0.04, alpha0=1.0, kp=0.0, ki=100.0, kd=0.0), P)
+    for k in range(5):                                   # far above the target: clamped at 1
+        c.on_bottom(0.5 + k, 45.0)
+    assert c.alpha == 1.0
+    c.on_bottom(6.0, math.sqrt(2 * 0.04 * 0.99 / P.J))   # 1 % below: alpha leaves the clamp
+    assert c.alpha == pytest.approx(1.0 + 100.0 * 0.01, rel=1e-6)

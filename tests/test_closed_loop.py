@@ -1,0 +1,32 @@
+"""Closed-loop smoke test: the blind gravity-pull with the shipped defaults on the MuJoCo plant.
+
+Open loop the full plant loses ~11 % of its spin energy per half cycle (θ̇ at the bottoms falls
+from ~39 to ~22 rad/s in 12 bottoms, see ``control/energy.py``); the closed loop must hold it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from yoyo.config import load_config
+from yoyo.tools.closed_loop import run_closed_loop
+
+
+@pytest.mark.slow
+def test_closed_loop_sustains_the_full_plant():
+    cfg = load_config()
+    r = run_closed_loop(cfg, 14.0, plant="mujoco")
+    assert r["status"] == "ok", r["reason"]
+    b = [x for x in r["bottoms"] if x["theta_dot"] is not None]
+    assert len(b) >= 14                       # ~0.85 s per half cycle at a ~7.6 cm climb
+    w = np.abs([x["theta_dot"] for x in b])
+    # open loop the 14th bottom would be below 0.7 of the 2nd; closed loop it holds
+    assert w[-1] > 0.9 * w[1]
+    # the observer tracks the real spin rate, and every real bottom was used
+    errs = np.abs([x["theta_dot_error"] for x in b[3:]])
+    assert errs.max() < 0.05
+    assert r["true_bottoms"] - len(b) <= 1
+    # the apex heights after the transient stay together (the energy loop holds E_d)
+    climbs = np.array([a["climb"] for a in r["apexes"]])[6:]
+    assert np.all(np.abs(climbs / climbs.mean() - 1.0) < 0.05)
