@@ -131,6 +131,11 @@ def run_closed_loop(cfg: Config, duration: float, plant: str = "mujoco", progres
     ``logger``, if given, gets ``tick(t, plant, observer, f_meas, u)`` every control tick and
     ``event(update_dict)`` at every bottom event (the Rerun recorder implements both).
     """
+    r = cfg.run
+    if r.hand_kp is not None or r.hand_kd is not None:     # the run's own servo gains
+        cfg = replace(cfg, hand=replace(cfg.hand,
+                                        kp=cfg.hand.kp if r.hand_kp is None else r.hand_kp,
+                                        kd=cfg.hand.kd if r.hand_kd is None else r.hand_kd))
     plant_obj = make_plant(cfg, plant)
     throw = cfg.run.throw_speed
     plant_obj.reset(theta_dot=throw)
