@@ -91,8 +91,8 @@ stays available; it does not sustain our twin (above). What the default changes,
 5. **E_d = 0.85 × the energy at the first bottom** (``E_d_ratio``): the first bottom's energy
    is that of a fall from the fully wound state, so holding it means climbing back into the
    hand; any overshoot winds the yo-yo fully and the trick is lost.
-6. **A softer holding servo** during the run (``run.hand_kp = 300 N/m``, ``run.hand_kd = 6
-   N s/m``, overriding ``hand.kp``/``hand.kd`` = 2000 / 20 in :func:`run_closed_loop`): a
+6. **A softer holding servo** (``hand.kp = 300 N/m``, ``hand.kd = 6 N s/m``; a stiff
+   2000 / 20 was the first choice, and with it no push or pull does work): a
    push of ~2 N then moves the hand ~6-7 mm (the lift that does the work), and with the
    yo-yo's ~0.05 kg the hand/yo-yo mode (~12 Hz) is well damped (ζ ≈ 0.7), so the release
    does not ring. ``control.force_tau`` = 10 ms (was 20 ms).

@@ -44,13 +44,12 @@ from collections import deque
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.linalg import expm
 from scipy.signal import place_poles
 
 from yoyo.config import Config
-from yoyo.observer.linearize import flow_jacobian, saltation, state_indices
+from yoyo.observer.linearize import state_indices
 from yoyo.observer.model import Phase, YoyoModel
-from yoyo.observer.simulate import _accel, rk4_advance
+from yoyo.observer.propagator import Propagator
 
 __all__ = ["ImpulsiveLuenbergerObserver", "ObserverUpdate", "observer_gain"]
 
@@ -97,8 +96,7 @@ class ObserverUpdate:
 @dataclass
 class _Tick:
     t: float
-    x: list
-    k: list
+    x: np.ndarray
     u: float
     Phi: np.ndarray
     A: np.ndarray
@@ -122,14 +120,16 @@ class ImpulsiveLuenbergerObserver:
         First guess of the time between bottoms [s] (then the last measured interval).
     gate : float
         θ innovation beyond which an event is not used as a correction [rad].
+    hand : HandConfig, optional
+        The robot's hand as the closed loop runs it (default ``cfg.hand``).
     """
 
     def __init__(self, cfg: Config, x0=None, t0: float = 0.0, expected_interval: float = 0.5,
-                 gate: float = 0.5 * math.pi, history: float = 0.5):
+                 gate: float = 0.5 * math.pi, history: float = 0.5, hand=None):
         mcfg = replace(cfg.model, theta_s="held")
         # the model's hand runs the robot's own holding servo on the model's hand; the input u
         # given per tick is the controller's pull beyond holding (the robot knows both)
-        hand = replace(cfg.hand, mode="force")
+        hand = replace(cfg.hand if hand is None else hand, mode="force")
         self.model = YoyoModel(cfg.model_params, mcfg, hand)
         self.params = cfg.model_params
         self.idx = state_indices(self.model)           # [θ, y_t, θ̇, ẏ_t] in the 8-vector
@@ -139,73 +139,54 @@ class ImpulsiveLuenbergerObserver:
         # of Φ (reduced indices 0 and 2) and y_t is reset to the encoder at each event.
         self.block = [0, 2]
         self.C = np.array([[1.0, 0.0], [0.0, 1.0]]) if self.impulse else np.array([[1.0, 0.0]])
-        poles = list(cfg.observer.poles)
-        self.poles = poles
+        self.poles = list(cfg.observer.poles)
         self.partitions = cfg.observer.partitions
         self.gate = gate
-        self.dt_partition = expected_interval / self.partitions
         self.theta_bottom = self.model.spool.theta_bottom
-        self._theta_end = self.model.spool.theta_end
-        self.t = t0
-        self.x = list(self.model.initial_state() if x0 is None else x0)
-        self.u = 0.0
-        self.k_deriv = self._deriv(self.t, self.x)
-        self.tension = _accel(self.model, self.t, self.x)[1]   # predicted string tension [N]
-        self._restart_phi()
+        x0 = self.model.initial_state() if x0 is None else x0
+        self.prop = Propagator(self.model, expected_interval / self.partitions, x0, t0,
+                               dt=cfg.model.dt)
         self.history: deque[_Tick] = deque(maxlen=max(4, int(history * 2000)))
         self.updates: list[ObserverUpdate] = []
         self._last_event_t: float | None = None
         self._last_direction = 0.0
 
-    # -- propagation ----------------------------------------------------------------------------
+    # -- propagation (observer.propagator: compiled model, incremental Φ) -----------------------
 
-    def _deriv(self, t, x):
-        self.model.u_y = self.u
-        return _accel(self.model, t, x)[0]
+    @property
+    def t(self) -> float:
+        return self.prop.t
 
-    def _restart_phi(self) -> None:
-        self.Phi = np.eye(len(self.idx))
-        self.A = flow_jacobian(self.model, self.t, self.x)
-        self.t_piece = self.t
-        self.t_edge = self.t + self.dt_partition
+    @property
+    def x(self) -> np.ndarray:
+        """The virtual state (8-vector, model.STATE_NAMES); writable in place."""
+        return self.prop.x
 
-    def _advance(self, t_next: float) -> None:
-        """Propagate to t_next with the current input, accumulating Φ (Eq. 21)."""
-        self.model.u_y = self.u
-        while self.t < t_next - 1e-12:
-            h = min(t_next, self.t_edge) - self.t
-            h, x, k, ten, switch = rk4_advance(self.model, self.t, self.x, self.k_deriv, h)
-            self.t += h
-            if (x[0] < 0.0 and x[4] < 0.0) or (x[0] > self._theta_end and x[4] > 0.0):
-                # wound up fully: the virtual yo-yo hits the hand and stops (no bounce)
-                x[0] = min(max(x[0], 0.0), self._theta_end)
-                x[4] = 0.0
-                k, ten = _accel(self.model, self.t, x)
-            self.x, self.k_deriv, self.tension = x, k, ten
-            if switch is not None:
-                before, after, boundary, direction, x_minus = switch
-                self.Phi = expm(self.A * (self.t - self.t_piece)) @ self.Phi
-                self.Phi = saltation(self.model, self.t, x_minus, boundary, direction,
-                                     before, after) @ self.Phi
-                self.A = flow_jacobian(self.model, self.t, self.x)
-                self.t_piece = self.t
-            if self.t >= self.t_edge - 1e-12:
-                self.Phi = expm(self.A * (self.t - self.t_piece)) @ self.Phi
-                self.A = flow_jacobian(self.model, self.t, self.x)
-                self.t_piece = self.t
-                self.t_edge = self.t + self.dt_partition
+    @property
+    def Phi(self) -> np.ndarray:
+        """Φ of the interval since the last correction, reduced state (Eq. 21)."""
+        return self.prop.Phi
+
+    @property
+    def tension(self) -> float:
+        """Predicted string tension at the hand [N]."""
+        return self.prop.tension()
 
     def _apply(self, u: float) -> None:
         """Record the current tick and hold input u from now on."""
-        self.history.append(_Tick(self.t, list(self.x), list(self.k_deriv), u, self.Phi.copy(),
-                                  self.A.copy(), self.t_piece, self.t_edge))
-        self.u = u
-        self.k_deriv = self._deriv(self.t, self.x)
+        p = self.prop
+        self.history.append(_Tick(p.t, p.x.copy(), u, p.Phi.copy(), p.A.copy(), p.t_piece, p.t_edge))
+        p.u = u
 
     def step(self, t_next: float, u: float) -> None:
         """Advance the virtual yo-yo to ``t_next`` with the pull ``u`` [N] held."""
         self._apply(u)
-        self._advance(t_next)
+        self.prop.advance(t_next)
+
+    def reinitialise(self, x) -> None:
+        """Set the virtual state (e.g. the initial guess) and restart Φ."""
+        self.prop.x[:] = x
+        self.prop.restart()
 
     # -- correction -----------------------------------------------------------------------------
 
@@ -216,12 +197,12 @@ class ImpulsiveLuenbergerObserver:
         while i > 0 and ticks[i].t > t_event:
             i -= 1
         tick = ticks[i]
-        self.t, self.x, self.u = tick.t, list(tick.x), tick.u
-        self.Phi, self.A = tick.Phi.copy(), tick.A.copy()
-        self.t_piece, self.t_edge = tick.t_piece, tick.t_edge
-        self.k_deriv = self._deriv(self.t, self.x)
-        if t_event > self.t:
-            self._advance(t_event)
+        p = self.prop
+        p.t, p.x[:], p.u = tick.t, tick.x, tick.u
+        p.Phi, p.A = tick.Phi.copy(), tick.A.copy()
+        p.t_piece, p.t_edge = tick.t_piece, tick.t_edge
+        if t_event > p.t:
+            p.advance(t_event)
         later = ticks[i + 1:]
         for _ in range(len(ticks) - i):
             self.history.pop()
@@ -235,8 +216,7 @@ class ImpulsiveLuenbergerObserver:
         prev = None
         for tick in reversed(ticks):
             if tick.t <= t:
-                nxt = prev if prev is not None else _Tick(self.t, self.x, self.k_deriv, 0.0, None, None,
-                                                          0.0, 0.0)
+                nxt = prev if prev is not None else _Tick(self.t, self.x, 0.0, None, None, 0.0, 0.0)
                 w = (t - tick.t) / (nxt.t - tick.t) if nxt.t > tick.t else 0.0
                 return (tick.x[0] + w * (nxt.x[0] - tick.x[0]), tick.x[4] + w * (nxt.x[4] - tick.x[4]))
             prev = tick
@@ -288,7 +268,7 @@ class ImpulsiveLuenbergerObserver:
         upd = ObserverUpdate(k=k, t_event=t_event, t_detected=t_detected, status="corrected",
                              innovation=innov.tolist(), theta_dot_before=zb[1], interval=interval)
         if abs(innov[0]) > self.gate:
-            expected = self.dt_partition * self.partitions
+            expected = self.prop.partition * self.partitions
             recent = self._last_event_t is not None and t_event - self._last_event_t < 0.5 * expected
             if recent:
                 upd.status = "rejected"
@@ -317,31 +297,30 @@ class ImpulsiveLuenbergerObserver:
                 self.x[i] = float(v)
             # the corrected state may sit on the other side of a phase boundary: fine, the
             # phase is a function of θ alone
-            upd.theta_dot_after = self.x[4]
+            upd.theta_dot_after = float(self.x[4])
             if self._last_event_t is not None and upd.status == "corrected":
-                self.dt_partition = max(interval, 0.05) / self.partitions
+                self.prop.partition = max(interval, 0.05) / self.partitions
             self._last_event_t = t_event
             self._last_direction = math.copysign(1.0, self.x[4])
-            self.k_deriv = self._deriv(self.t, self.x)
-            self._restart_phi()
+            self.prop.restart()
         else:
-            upd.theta_dot_after = self.x[4]
+            upd.theta_dot_after = float(self.x[4])
         self.updates.append(upd)
         for tick in replay:                  # the ticks since t_event, with their inputs
-            self._advance(tick.t)
+            self.prop.advance(tick.t)
             self._apply(tick.u)
-        self._advance(t_now)
+        self.prop.advance(t_now)
         return upd
 
     # -- the virtual yo-yo ------------------------------------------------------------------------
 
     @property
     def theta(self) -> float:
-        return self.x[0]
+        return float(self.prop.x[0])
 
     @property
     def theta_dot(self) -> float:
-        return self.x[4]
+        return float(self.prop.x[4])
 
     @property
     def phase(self) -> Phase:
@@ -349,7 +328,7 @@ class ImpulsiveLuenbergerObserver:
 
     @property
     def hand_height(self) -> float:
-        return self.x[3]
+        return float(self.prop.x[3])
 
     def centre(self) -> tuple[float, float]:
         """Virtual yo-yo centre (x, y) [m]."""

@@ -26,12 +26,13 @@ def test_flow_jacobian_against_step_differences(model):
 
 def test_phi_converges_to_flow_map_jacobian_across_switches(model):
     """Over 1 s from mid-fall the interval contains two phase switches (saltation matrices).
-    The partitioned product is first order in the partition length, so the error must fall
-    with n, and at n = 400 be within 0.5% (measured 0.12%)."""
+    The partitioned product is first order in the partition length: quadrupling n must cut
+    the error at least in half (measured: by 4x), and at n = 1600 it must be within 0.5% of the
+    largest entry (measured 0.15% with the default hand servo, 300 N/m)."""
     x0 = flow_map(model, model.initial_state(), 0.0, 0.3)
     J = flow_map_jacobian(model, x0, 0.3, 1.0)
     errs = []
-    for n in (50, 400):
+    for n in (400, 1600):
         Phi, x_end = transition_matrix(model, x0, 0.3, 1.0, n=n)
         errs.append(np.abs(Phi - J).max() / np.abs(J).max())
     assert errs[1] < 5e-3

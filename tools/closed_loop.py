@@ -16,6 +16,7 @@ import sys
 from dataclasses import replace
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from yoyo.config import Config
 from yoyo.control.energy import EnergyController
@@ -130,12 +131,17 @@ def run_closed_loop(cfg: Config, duration: float, plant: str = "mujoco", progres
 
     ``logger``, if given, gets ``tick(t, plant, observer, f_meas, u)`` every control tick and
     ``event(update_dict)`` at every bottom event (the Rerun recorder implements both).
+
+    BLAS runs single-threaded here: the loop's linear algebra is 4x4 (expm, pole placement),
+    and a multithreaded OpenBLAS waking its threads for each call made the closed loop 2x
+    slower on these 2-core machines (measured with ``yoyo bench``: closed_loop_vs_plant 0.36
+    multithreaded, 0.68 with one thread).
     """
-    r = cfg.run
-    if r.hand_kp is not None or r.hand_kd is not None:     # the run's own servo gains
-        cfg = replace(cfg, hand=replace(cfg.hand,
-                                        kp=cfg.hand.kp if r.hand_kp is None else r.hand_kp,
-                                        kd=cfg.hand.kd if r.hand_kd is None else r.hand_kd))
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _run_closed_loop(cfg, duration, plant, progress, logger)
+
+
+def _run_closed_loop(cfg: Config, duration: float, plant: str, progress: bool, logger) -> dict:
     plant_obj = make_plant(cfg, plant)
     throw = cfg.run.throw_speed
     plant_obj.reset(theta_dot=throw)
@@ -144,10 +150,10 @@ def run_closed_loop(cfg: Config, duration: float, plant: str = "mujoco", progres
     dt_c = n_sub * plant_obj.timestep
     sensor = plant_obj.sensor
     detector = BottomDetector.from_config(cfg)
-    x0 = None
-    obs = ImpulsiveLuenbergerObserver(cfg, x0=x0)
-    obs.x[4] = throw * (1.0 + cfg.observer.initial_speed_error)
-    obs.k_deriv = obs._deriv(obs.t, obs.x)
+    obs = ImpulsiveLuenbergerObserver(cfg)
+    x0 = obs.x.copy()
+    x0[4] = throw * (1.0 + cfg.observer.initial_speed_error)
+    obs.reinitialise(x0)
     ctrl = EnergyController(cfg.control, cfg.model_params, theta_bottom=obs.theta_bottom)
     # hand encoder history, to read y_t at a (past) event time
     enc_t: list[float] = []

@@ -194,8 +194,11 @@ class HandConfig:
                        "fixed: hand clamped at y0; force: slide driven by servo + control force")
     x0: float = _check(_range(-10, 10), 0.0, "hand x position [m]")
     y0: float = _check(_range(-10, 10), 0.0, "hand rest height and servo reference [m]")
-    kp: float = _check(nonnegative, 2000.0, "holding servo stiffness [N/m]")
-    kd: float = _check(nonnegative, 20.0, "holding servo damping [N s/m]")
+    kp: float = _check(nonnegative, 300.0,
+                       "holding servo stiffness [N/m] (soft enough that the controller's push "
+                       "moves the hand: see control/energy.py)")
+    kd: float = _check(nonnegative, 6.0, "holding servo damping [N s/m] (hand/yo-yo mode ~12 Hz, "
+                       "damping ratio ~0.7)")
     feedforward: bool = _check(_boolean, True,
                                "servo adds the static weight (m + m_t) g, as a robot would")
 
@@ -346,12 +349,6 @@ class RunConfig:
     control_rate: float = _check(_range(1.0, 1e5), 1000.0, "controller/observer rate [Hz]")
     throw_speed: float = _check(_range(0.0, 200.0), 0.0,
                                 "spin rate at release from the fully wound state [rad/s]")
-    hand_kp: float | None = _check(_optional(nonnegative), 300.0,
-                                   "holding servo stiffness during the closed loop [N/m] (the "
-                                   "gravity-pull needs a soft servo); null: hand.kp")
-    hand_kd: float | None = _check(_optional(nonnegative), 6.0,
-                                   "holding servo damping during the closed loop [N s/m]; "
-                                   "null: hand.kd")
 
 
 _SECTIONS = {
