@@ -666,6 +666,16 @@ class FastModel:
         _accel(self.P, _state(x), -1 if phase is None else int(phase), float(u_y), out)
         return out
 
+    @property
+    def friction(self) -> float:
+        """The spin friction e the kernels use [N s/rad] (settable: an adaptive observer's
+        estimate; the Python ``model`` keeps its own)."""
+        return float(self.P[_E])
+
+    @friction.setter
+    def friction(self, e: float) -> None:
+        self.P[_E] = float(e)
+
     def tension(self, x, u_y: float = 0.0) -> float:
         """String tension [N] at state x (what the hand's force sensor sees)."""
         return float(_accel(self.P, _state(x), -1, float(u_y), self._k))

@@ -88,6 +88,7 @@ class ObserverUpdate:
     theta_dot_before: float = math.nan
     theta_dot_after: float = math.nan
     interval: float = math.nan
+    friction: float = math.nan          # the estimated spin friction e [N s/rad], if estimated
 
     def as_dict(self) -> dict:
         return {k: v for k, v in self.__dict__.items()}
@@ -140,12 +141,21 @@ class ImpulsiveLuenbergerObserver:
         self.block = [0, 2]
         self.C = np.array([[1.0, 0.0], [0.0, 1.0]]) if self.impulse else np.array([[1.0, 0.0]])
         self.poles = list(cfg.observer.poles)
+        # optional third state: ρ = e / e_0, the spin friction the model uses relative to what it
+        # believes (observer.estimate_friction): a constant of the flow, corrected at events
+        self.estimate_friction = cfg.observer.estimate_friction and self.model.params.e > 0.0
+        self.rho = 1.0
+        if self.estimate_friction:
+            n = len(state_indices(self.model))
+            self.block = [0, 2, n]
+            self.C = np.hstack([self.C, np.zeros((self.C.shape[0], 1))])
+            self.poles = self.poles + [cfg.observer.friction_pole]
         self.partitions = cfg.observer.partitions
         self.gate = gate
         self.theta_bottom = self.model.spool.theta_bottom
         x0 = self.model.initial_state() if x0 is None else x0
         self.prop = Propagator(self.model, expected_interval / self.partitions, x0, t0,
-                               dt=cfg.model.dt)
+                               dt=cfg.model.dt, friction_state=self.estimate_friction)
         self.history: deque[_Tick] = deque(maxlen=max(4, int(history * 2000)))
         self.updates: list[ObserverUpdate] = []
         self._last_event_t: float | None = None
@@ -252,7 +262,7 @@ class ImpulsiveLuenbergerObserver:
         replay = self._rewind_to(t_event)
         k = len(self.updates)
         interval = t_event - self._last_event_t if self._last_event_t is not None else math.nan
-        z = np.array([self.x[i] for i in self.idx])
+        z = np.array([self.x[i] for i in self.idx] + ([self.rho] if self.estimate_friction else []))
         zb = z[self.block]
         y = [self.theta_bottom if theta_measured is None else theta_measured]
         if self.impulse:
@@ -275,7 +285,7 @@ class ImpulsiveLuenbergerObserver:
             else:
                 upd.status = "resync"
                 direction = -self._last_direction if self._last_direction else math.copysign(1.0, zb[1])
-                zb = np.array([self.theta_bottom, direction * abs(zb[1])])
+                zb = np.array([self.theta_bottom, direction * abs(zb[1])] + list(zb[2:]))
         else:
             Phi_b = self.Phi[np.ix_(self.block, self.block)]
             try:
@@ -295,6 +305,10 @@ class ImpulsiveLuenbergerObserver:
         if upd.status != "rejected":
             for i, v in zip(self.idx, z):
                 self.x[i] = float(v)
+            if self.estimate_friction:
+                self.rho = float(min(max(z[-1], 0.0), 20.0))
+                self.prop.fast.friction = self.rho * self.model.params.e
+                upd.friction = self.prop.fast.friction
             # the corrected state may sit on the other side of a phase boundary: fine, the
             # phase is a function of θ alone
             upd.theta_dot_after = float(self.x[4])

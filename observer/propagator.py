@@ -38,10 +38,14 @@ class Propagator:
     """
 
     def __init__(self, model: YoyoModel, partition: float, x0, t0: float = 0.0,
-                 dt: float = 5e-4):
+                 dt: float = 5e-4, friction_state: bool = False):
         self.model = model
         self.fast = FastModel.from_model(model, dt)
         self.idx = np.array(state_indices(model))
+        # optionally Φ also carries ρ = e / e_0, the spin friction relative to the model's
+        # (a constant of the flow: its row is [0 ... 0 1]); see ImpulsiveLuenbergerObserver
+        self.friction_state = friction_state
+        self.e0 = model.params.e
         self.partition = partition
         self.x = np.array(x0, dtype=float)
         self.t = float(t0)
@@ -54,7 +58,17 @@ class Propagator:
         """A = ∂f/∂x of the reduced vector field at x (central differences, phase pinned)."""
         idx = self.idx
         phase = self.model.spool.phase(x[0]) if phase is None else phase
-        A = np.empty((idx.size, idx.size))
+        n = idx.size
+        A = np.zeros((n + 1, n + 1)) if self.friction_state else np.empty((n, n))
+        if self.friction_state and self.e0 > 0.0:
+            e = self.fast.friction
+            h = 1e-3 * self.e0
+            self.fast.friction = e + h
+            fp = self.fast.deriv(x, self.u, phase)
+            self.fast.friction = e - h
+            fm = self.fast.deriv(x, self.u, phase)
+            self.fast.friction = e
+            A[:n, n] = (fp[idx] - fm[idx]) / (2 * h) * self.e0       # per unit of ρ
         for j, i in enumerate(idx):
             h = 1e-6 * max(1.0, abs(x[i]))
             xp, xm = x.copy(), x.copy()
@@ -62,12 +76,12 @@ class Propagator:
             xm[i] -= h
             fp = self.fast.deriv(xp, self.u, phase)
             fm = self.fast.deriv(xm, self.u, phase)
-            A[:, j] = (fp[idx] - fm[idx]) / (2 * h)
+            A[:n, j] = (fp[idx] - fm[idx]) / (2 * h)
         return A
 
     def restart(self) -> None:
         """Φ = I from now (after a correction)."""
-        self.Phi = np.eye(self.idx.size)
+        self.Phi = np.eye(self.idx.size + (1 if self.friction_state else 0))
         self.A = self.jacobian(self.x)
         self.t_piece = self.t
         self.t_edge = self.t + self.partition
@@ -118,7 +132,10 @@ class Propagator:
         x_minus = self.model.switch_velocity(ev.t, x_back, boundary - direction * 1e-12)
         self.model.u_y = self.u
         self._close_piece(ev.t)
-        self.Phi = saltation(self.model, ev.t, x_minus, boundary, direction, before, after) @ self.Phi
+        S = saltation(self.model, ev.t, x_minus, boundary, direction, before, after)
+        if self.friction_state:          # the reset does not depend on e: S_aug = diag(S, 1)
+            S = np.block([[S, np.zeros((S.shape[0], 1))], [np.zeros((1, S.shape[0])), np.ones((1, 1))]])
+        self.Phi = S @ self.Phi
         self.A = self.jacobian(np.array(x_plus))
 
     def tension(self) -> float:

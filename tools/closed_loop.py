@@ -173,6 +173,13 @@ def _run_closed_loop(cfg: Config, duration: float, plant: str, progress: bool, l
     model_events: list[dict] = []
     window = cfg.observer.pairing_window
     report_every = max(1, n_ticks // 100)
+    compensate = cfg.detector.hand_compensation
+    comp_path, comp_model_path = _KnownSensorPath(cfg), _KnownSensorPath(cfg)
+    m_yoyo = cfg.model_params.m
+    dt_c2 = dt_c * dt_c
+    y0 = plant_obj.hand_position()
+    y_hist = (y0, y0, y0)
+    v_hist = (float(obs.x[3]),) * 3
     tau = cfg.control.force_tau
     lag = 1.0 - math.exp(-dt_c / tau) if tau > 0 else 1.0
     for i in range(n_ticks):
@@ -190,10 +197,21 @@ def _run_closed_loop(cfg: Config, duration: float, plant: str, progress: bool, l
         enc_t.append(t)
         enc_y.append(plant_obj.hand_position())
         f = sensor.update()
-        ev = detector.update(t, f)
+        y_hist = (y_hist[1], y_hist[2], enc_y[-1])
+        v_hist = (v_hist[1], v_hist[2], float(obs.x[3]))
+        if compensate:
+            # the string force m (g + ÿ_centre) contains m ÿ_t: the hand's own motion (the
+            # push and its release). The robot knows it from its encoder; taking it out of
+            # both signals leaves the yo-yo's pulse for the detectors.
+            f_det = f - comp_path.update(t, m_yoyo * (y_hist[2] - 2 * y_hist[1] + y_hist[0]) / dt_c2)
+            t_det = model_path.update(t, obs.tension) \
+                - comp_model_path.update(t, m_yoyo * (v_hist[2] - 2 * v_hist[1] + v_hist[0]) / dt_c2)
+        else:
+            f_det, t_det = f, model_path.update(t, obs.tension)
+        ev = detector.update(t, f_det)
         if logger is not None:
             logger.tick(t, plant_obj, obs, f, u)
-        mev = model_det.update(t, model_path.update(t, obs.tension))
+        mev = model_det.update(t, t_det)
         if mev is not None:
             mev["theta"], mev["theta_dot"] = obs.theta_at(mev["t"])
             model_events.append(mev)

@@ -256,9 +256,16 @@ class SensorConfig:
 class ObserverConfig:
     """The impulsive Luenberger observer (paper §III)."""
 
-    poles: tuple = _check(_number_list(2, 2), (0.3, 0.35),
+    poles: tuple = _check(_number_list(2, 2), (0.4, 0.45),
                           "the 2 eigenvalues placed for Phi - L C Phi on the (theta, theta_dot) "
                           "error; distinct with 'timing' (one output)")
+    estimate_friction: bool = _check(_boolean, False,
+                                     "also estimate the spin friction e (a third observer state, "
+                                     "relative to model.params.e): absorbs the plant's unmodelled "
+                                     "losses")
+    friction_pole: float = _check(_range(0.0, 0.999), 0.7,
+                                  "the eigenvalue placed for the friction state (closer to 1: "
+                                  "slower, smoother adaptation)")
     pairing_window: float = _check(_range(0.01, 1.0), 0.25,
                                    "a real pulse is paired with the model's own pulse within this "
                                    "time [s]; unpaired after it, the bottom angle is used")
@@ -284,6 +291,10 @@ class DetectorConfig:
                               "an excursion longer than this is a baseline step, not a pulse [s]")
     end_hold: float = _check(_range(0.0, 1.0), 0.005,
                              "time below baseline + release that closes a pulse [s]")
+    hand_compensation: bool = _check(_boolean, True,
+                                     "closed loop: subtract m x the hand's acceleration (from its "
+                                     "encoder; the model's own for the predicted signal) from the "
+                                     "force before detection, so the hand's own motion makes no pulse")
     refractory: float = _check(_range(0.0, 10.0), 0.05,
                                "no new pulse this long after an event [s] (bottoms come every "
                                "~0.95 s; ~0.4 s at a 1 cm climb)")
