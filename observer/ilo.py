@@ -28,11 +28,13 @@ What the paper leaves open, decided here:
 - **Model early or late.** θ is continuous through the phases, so the innovation
   θ_b + π/2 − θ̂(t_k) is meaningful on either side of the model's own bottom (negative when the
   model is late, positive when early); nothing else is needed while |innovation| < ``gate``.
-- **Gating / re-synchronisation.** If |θ innovation| > ``gate`` (default π/2: the model is more
-  than a quarter turn off, outside the transition) the event is either *rejected* as spurious
-  (when it comes less than half an expected interval after the last accepted one) or the phase
-  machine is *re-synchronised*: θ̂ = θ_b + π/2, θ̇̂ keeps its magnitude with the sign the
-  alternation of bottoms predicts, Φ restarts.
+- **Gating / re-synchronisation.** If |θ innovation| > ``observer.gate`` (default π/2: the
+  model is more than a quarter turn off, outside the transition) the event is either *rejected*
+  as spurious (when it comes less than half an expected interval after the last accepted one)
+  or the phase machine is *re-synchronised*: θ̂ = θ_b + π/2, θ̇̂ keeps its magnitude with the
+  sign the alternation of bottoms predicts, Φ restarts. (Rejecting a first outlier and
+  re-synchronising only on a second was tried: with a +10% J mismatch it lost the trick
+  sooner, 24 bottoms instead of 45.)
 - **Missed event.** Nothing special: the model runs on through its own bottom, Φ keeps
   accumulating, and the next event corrects over the longer interval.
 """
@@ -119,14 +121,14 @@ class ImpulsiveLuenbergerObserver:
         Initial time [s].
     expected_interval : float
         First guess of the time between bottoms [s] (then the last measured interval).
-    gate : float
-        θ innovation beyond which an event is not used as a correction [rad].
+    gate : float, optional
+        θ innovation beyond which an event is implausible [rad] (default ``observer.gate``).
     hand : HandConfig, optional
         The robot's hand as the closed loop runs it (default ``cfg.hand``).
     """
 
     def __init__(self, cfg: Config, x0=None, t0: float = 0.0, expected_interval: float = 0.5,
-                 gate: float = 0.5 * math.pi, history: float = 0.5, hand=None):
+                 gate: float | None = None, history: float = 0.5, hand=None):
         mcfg = replace(cfg.model, theta_s="held")
         # the model's hand runs the robot's own holding servo on the model's hand; the input u
         # given per tick is the controller's pull beyond holding (the robot knows both)
@@ -151,7 +153,7 @@ class ImpulsiveLuenbergerObserver:
             self.C = np.hstack([self.C, np.zeros((self.C.shape[0], 1))])
             self.poles = self.poles + [cfg.observer.friction_pole]
         self.partitions = cfg.observer.partitions
-        self.gate = gate
+        self.gate = cfg.observer.gate if gate is None else gate
         self.theta_bottom = self.model.spool.theta_bottom
         x0 = self.model.initial_state() if x0 is None else x0
         self.prop = Propagator(self.model, expected_interval / self.partitions, x0, t0,

@@ -30,3 +30,32 @@ def test_closed_loop_sustains_the_full_plant():
     # the apex heights after the transient stay together (the energy loop holds E_d)
     climbs = np.array([a["climb"] for a in r["apexes"]])[6:]
     assert np.all(np.abs(climbs / climbs.mean() - 1.0) < 0.05)
+
+
+class _Kick:
+    """A logger that multiplies the observer's θ̇ by ``factor`` once, at time ``at`` [s]."""
+
+    def __init__(self, at: float, factor: float):
+        self.at, self.factor, self.done = at, factor, False
+
+    def tick(self, t, plant, obs, f, u):
+        if not self.done and t >= self.at:
+            obs.x[4] *= self.factor
+            obs.prop.restart()
+            self.done = True
+
+    def event(self, record):
+        pass
+
+
+def test_observer_converges_from_a_20_percent_speed_error():
+    """Observer only (no pull), analytic-equivalent plant: a +20% θ̇ error injected mid-fall
+    (t = 0.3 s, θ̇ ≈ 25 rad/s) must contract at least as fast as the placed eigenvalues
+    (spectral radius 0.45 per event): below 0.45 x 20% at the first bottom and below 1% from
+    the second on (measured: 4.1%, then <= 0.9%)."""
+    cfg = load_config(overrides=["run.control=false", "plant.preset=analytic-equivalent"])
+    r = run_closed_loop(cfg, 6.0, plant="mujoco", logger=_Kick(0.3, 1.2))
+    errs = np.abs([b["theta_dot_error"] for b in r["bottoms"]])
+    assert len(errs) >= 5
+    assert errs[0] < 0.45 * 0.2
+    assert errs[1:].max() < 0.01

@@ -180,11 +180,13 @@ def _run_closed_loop(cfg: Config, duration: float, plant: str, progress: bool, l
     y0 = plant_obj.hand_position()
     y_hist = (y0, y0, y0)
     v_hist = (float(obs.x[3]),) * 3
+    control_on = cfg.run.control
     tau = cfg.control.force_tau
     lag = 1.0 - math.exp(-dt_c / tau) if tau > 0 else 1.0
     for i in range(n_ticks):
         t = plant_obj.time
-        u_cmd = ctrl.force(obs.theta, obs.theta_dot, int(obs.phase), t, detector.onset)
+        u_cmd = ctrl.force(obs.theta, obs.theta_dot, int(obs.phase), t, detector.onset) \
+            if control_on else 0.0
         u += (u_cmd - u) * lag                 # the actuator's first-order lag
         plant_obj.set_hand_force(u)
         obs.step(t + dt_c, u)

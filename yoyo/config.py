@@ -259,6 +259,9 @@ class ObserverConfig:
     poles: tuple = _check(_number_list(2, 2), (0.4, 0.45),
                           "the 2 eigenvalues placed for Phi - L C Phi on the (theta, theta_dot) "
                           "error; distinct with 'timing' (one output)")
+    gate: float = _check(_range(0.1, 10.0), 1.5707963267948966,
+                         "a bottom event whose theta innovation exceeds this is implausible "
+                         "(rejected once, re-synchronised if repeated) [rad]")
     estimate_friction: bool = _check(_boolean, False,
                                      "also estimate the spin friction e (a third observer state, "
                                      "relative to model.params.e): absorbs the plant's unmodelled "
@@ -358,6 +361,8 @@ class RunConfig:
 
     seed: int = _check(_integer(0), 0, "seed of every random generator")
     control_rate: float = _check(_range(1.0, 1e5), 1000.0, "controller/observer rate [Hz]")
+    control: bool = _check(_boolean, True,
+                           "false: no pull (an observer-only run: the yo-yo decays open loop)")
     throw_speed: float = _check(_range(0.0, 200.0), 0.0,
                                 "spin rate at release from the fully wound state [rad/s]")
 
