@@ -17,7 +17,7 @@ import pytest
 
 from yoyo.config import load_config
 from yoyo.tools.cli import main
-from yoyo.tools.rerun_log import planar_centre, read_recording, scalar_series
+from yoyo.tools.rerun_log import RATE_3D, planar_centre, read_recording, scalar_series
 
 DURATION = 3.0
 
@@ -87,9 +87,10 @@ def test_series_lengths(mujoco_run):
     t_real, _ = scalar_series(data, "/plots/theta/real")
     t_virt, _ = scalar_series(data, "/plots/theta/virtual")
     np.testing.assert_array_equal(t_real, t_virt)
-    # 3D at 100 Hz
-    assert len(data["/real/yoyo"]["Transform3D:translation"][0]) == n // 10
-    assert len(data["/virtual/string"]["LineStrips3D:strips"][0]) == n // 10
+    # 3D at RATE_3D: one pose every `every` ticks, from the first tick on
+    every = max(1, round(cfg.run.control_rate / RATE_3D))
+    assert len(data["/real/yoyo"]["Transform3D:translation"][0]) == -(-n // every)
+    assert len(data["/virtual/string"]["LineStrips3D:strips"][0]) == -(-n // every)
 
 
 def _check_events(res, data):

@@ -53,7 +53,7 @@ TIMELINE = "sim_time"
 #: The centre trace covers this many seconds before the time cursor [s].
 TRACE_SECONDS = 1.5
 #: Default rate of the 3D poses [Hz] (the time series go at the control rate).
-RATE_3D = 100.0
+RATE_3D = 30.0                        # 3D poses per simulated second (a video-like frame rate)
 
 # disc geometry of models/yoyo.xml [m] (used when the plant has no MuJoCo model to read)
 DISC_RADIUS, DISC_HALF_WIDTH, DISC_OFFSET = 0.028, 0.006, 0.008
@@ -260,7 +260,7 @@ def _send_pose(rec, name: str, t, hand, end, centre, quat) -> None:
     rec.send_columns(f"{name}/hand", indexes=idx, columns=rr.Transform3D.columns(translation=hand))
     strips = np.stack([hand, end], axis=1)
     rec.send_columns(f"{name}/string", indexes=idx,
-                     columns=rr.LineStrips3D.columns(strips=list(strips)).partition(np.ones(n, int)))
+                     columns=rr.LineStrips3D.columns(strips=strips).partition(np.ones(n, int)))
     rec.send_columns(f"{name}/yoyo", indexes=idx,
                      columns=rr.Transform3D.columns(translation=centre, quaternion=quat))
     rec.send_columns(f"{name}/trace", indexes=idx,
@@ -370,7 +370,8 @@ class RunLogger:
         self.every_3d = max(1, int(round(cfg.run.control_rate / rate_3d)))
         self.flush_rows = flush_rows
         self.E_d = cfg.control.E_d
-        self._rows: list[tuple] = []
+        self._buf: np.ndarray | None = None     # (flush_rows, columns) rows of the current batch
+        self._nrow = 0
         self._pose: list[tuple] = []      # real 3D pose rows (every every_3d-th tick)
         self._pose_t: list[float] = []
         self._pose_i: list[int] = []      # index of the tick row of each pose row
@@ -408,18 +409,27 @@ class RunLogger:
         """One control tick: buffer the state (no Rerun call here)."""
         if not self._started:
             self._start(plant, observer)
-        c = plant.centre()
-        self._rows.append((t, plant.theta(), plant.theta_dot(), plant.phase(), plant.tension(),
-                           plant.hand_position(), c[0], c[1], c[2], f_meas, u, *observer.x))
+        # one row of a preallocated array: no per-tick tuples to convert at flush time
+        buf, i = self._buf, self._nrow
+        if buf is None:
+            buf = self._buf = np.empty((self.flush_rows, _VX + len(observer.x)))
+        row = buf[i]
+        row[:_CX] = (t, plant.theta(), plant.theta_dot(), plant.phase(), plant.tension(),
+                     plant.hand_position())
+        row[_CX:_CX + 3] = plant.centre()
+        row[_CX + 3] = f_meas
+        row[_CX + 4] = u
+        row[_VX:] = observer.x
+        self._nrow = i + 1
         if self._n % self.every_3d == 0:
             if self._mujoco:
                 (top, end), q = self._pose_getters[0](), self._pose_getters[1]()
                 self._pose.append((*top, *end, *q, *[g() for g in self._effects]))
             else:
                 self._pose.append(tuple(plant.x))
-            self._pose_i.append(len(self._rows) - 1)
+            self._pose_i.append(self._nrow - 1)
         self._n += 1
-        if len(self._rows) >= self.flush_rows:
+        if self._nrow >= self.flush_rows:
             self.flush()
 
     def event(self, record: dict) -> None:
@@ -446,12 +456,12 @@ class RunLogger:
 
     def flush(self) -> None:
         """Send the buffered ticks as columns."""
-        if not self._rows:
+        if not self._nrow:
             return
-        a = np.array(self._rows, dtype=float)
+        a = self._buf[:self._nrow].copy()
         pose = np.array(self._pose, dtype=float) if self._pose else None
         pose_i = np.array(self._pose_i, dtype=int)
-        self._rows, self._pose, self._pose_i = [], [], []
+        self._nrow, self._pose, self._pose_i = 0, [], []
         self.n_sent += len(a)
         rec, cfg = self.rec, self.cfg
         t = a[:, _T]
