@@ -14,7 +14,9 @@ import argparse
 import asyncio
 import base64
 import json
+import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -69,16 +71,19 @@ def main(argv=None) -> int:
     if not chromium or not rerun:
         print("screenshot_viewer: needs `chromium` on PATH and the rerun-sdk's `rerun`", file=sys.stderr)
         return 2
+    # own process groups: the `rerun` entry point runs the viewer binary as a child, and a
+    # server left behind keeps a core busy
     server = subprocess.Popen([rerun, "--serve-web", "--web-viewer-port", str(WEB_PORT),
                                "--port", str(GRPC_PORT), args.rrd],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
     profile = tempfile.mkdtemp(prefix="chromium-")
     browser = subprocess.Popen(
         [chromium, "--headless=new", "--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader",
          "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
          f"--user-data-dir={profile}", f"--remote-debugging-port={CDP_PORT}", "about:blank"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         _wait_http(f"http://127.0.0.1:{WEB_PORT}/")
         tabs = json.load(_wait_http(f"http://127.0.0.1:{CDP_PORT}/json"))
@@ -87,8 +92,12 @@ def main(argv=None) -> int:
                   f"{GRPC_PORT}%2Fproxy")
         asyncio.run(_capture(ws_url, viewer, args.png, args.wait, (1600, 1000)))
     finally:
-        browser.terminate()
-        server.terminate()
+        for proc in (browser, server):
+            try:
+                os.killpg(proc.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+            proc.wait(timeout=10)
         shutil.rmtree(profile, ignore_errors=True)
     print(f"wrote {args.png}")
     return 0

@@ -17,7 +17,7 @@ import pytest
 
 from yoyo.config import load_config
 from yoyo.tools.cli import main
-from yoyo.tools.rerun_log import RATE_3D, planar_centre, read_recording, scalar_series
+from yoyo.tools.rerun_log import RATE_3D, RATE_SERIES, planar_centre, read_recording, scalar_series
 
 DURATION = 3.0
 
@@ -77,7 +77,9 @@ def test_series_lengths(mujoco_run):
     res, data, _ = mujoco_run
     cfg = load_config(None, [])
     assert res["status"] == "ok"           # else the loop stopped early and the count is shorter
-    n = round(DURATION * cfg.run.control_rate)
+    n_ticks = round(DURATION * cfg.run.control_rate)
+    every = max(1, round(cfg.run.control_rate / RATE_SERIES))
+    n = -(-n_ticks // every)                 # rows logged: every `every`-th tick from the first
     for q in SERIES + ["force/measured", "control/u"]:
         for side in (("real", "virtual") if q in SERIES else ("",)):
             path = f"/plots/{q}/{side}".rstrip("/")
@@ -87,10 +89,10 @@ def test_series_lengths(mujoco_run):
     t_real, _ = scalar_series(data, "/plots/theta/real")
     t_virt, _ = scalar_series(data, "/plots/theta/virtual")
     np.testing.assert_array_equal(t_real, t_virt)
-    # 3D at RATE_3D: one pose every `every` ticks, from the first tick on
-    every = max(1, round(cfg.run.control_rate / RATE_3D))
-    assert len(data["/real/yoyo"]["Transform3D:translation"][0]) == -(-n // every)
-    assert len(data["/virtual/string"]["LineStrips3D:strips"][0]) == -(-n // every)
+    # 3D at ~RATE_3D on a subset of the logged rows
+    every_3d = every * max(1, round(cfg.run.control_rate / (RATE_3D * every)))
+    assert len(data["/real/yoyo"]["Transform3D:translation"][0]) == -(-n_ticks // every_3d)
+    assert len(data["/virtual/string"]["LineStrips3D:strips"][0]) == -(-n_ticks // every_3d)
 
 
 def _check_events(res, data):

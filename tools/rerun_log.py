@@ -54,6 +54,9 @@ TIMELINE = "sim_time"
 TRACE_SECONDS = 1.5
 #: Default rate of the 3D poses [Hz] (the time series go at the control rate).
 RATE_3D = 30.0                        # 3D poses per simulated second (a video-like frame rate)
+#: Default rate of the time series [Hz]: 500 Hz draws the ~80 ms bottom pulse with 40 points and
+#: halves the logging cost of 1 kHz (``yoyo bench``: rerun_logging_slowdown).
+RATE_SERIES = 500.0
 
 # disc geometry of models/yoyo.xml [m] (used when the plant has no MuJoCo model to read)
 DISC_RADIUS, DISC_HALF_WIDTH, DISC_OFFSET = 0.028, 0.006, 0.008
@@ -359,18 +362,24 @@ class RunLogger:
     cfg : Config
         The run's config (true J for the real energy, model J for the virtual one).
     rate_3d : float
-        Rate of the 3D poses [Hz] (the time series go at the control rate).
+        Rate of the 3D poses [Hz].
+    rate_series : float
+        Rate of the time series [Hz] (at most the control rate; events are logged exactly).
     flush_rows : int
         Send the buffers at least every this many ticks (and at every bottom event).
     """
 
-    def __init__(self, rec: rr.RecordingStream, cfg, rate_3d: float = RATE_3D, flush_rows: int = 5000):
+    def __init__(self, rec: rr.RecordingStream, cfg, rate_3d: float = RATE_3D,
+                 rate_series: float = RATE_SERIES, flush_rows: int = 5000):
         self.rec = rec
         self.cfg = cfg
-        self.every_3d = max(1, int(round(cfg.run.control_rate / rate_3d)))
+        self.every_series = max(1, int(round(cfg.run.control_rate / rate_series)))
+        # 3D poses on a subset of the recorded rows
+        self.every_3d = self.every_series * max(
+            1, int(round(cfg.run.control_rate / (rate_3d * self.every_series))))
         self.flush_rows = flush_rows
         self.E_d = cfg.control.E_d
-        self._buf: np.ndarray | None = None     # (flush_rows, columns) rows of the current batch
+        self._flat: list[float] = []           # rows of the current batch, flattened
         self._nrow = 0
         self._pose: list[tuple] = []      # real 3D pose rows (every every_3d-th tick)
         self._pose_t: list[float] = []
@@ -409,18 +418,19 @@ class RunLogger:
         """One control tick: buffer the state (no Rerun call here)."""
         if not self._started:
             self._start(plant, observer)
-        # one row of a preallocated array: no per-tick tuples to convert at flush time
-        buf, i = self._buf, self._nrow
-        if buf is None:
-            buf = self._buf = np.empty((self.flush_rows, _VX + len(observer.x)))
-        row = buf[i]
-        row[:_CX] = (t, plant.theta(), plant.theta_dot(), plant.phase(), plant.tension(),
-                     plant.hand_position())
-        row[_CX:_CX + 3] = plant.centre()
-        row[_CX + 3] = f_meas
-        row[_CX + 4] = u
-        row[_VX:] = observer.x
-        self._nrow = i + 1
+        if self._n % self.every_series:
+            self._n += 1
+            return
+        # one flat list of floats, turned into an array at flush time (cheaper per tick than
+        # numpy row assignments or tuples of numpy scalars)
+        flat = self._flat
+        flat.extend((t, plant.theta(), plant.theta_dot(), plant.phase(), plant.tension(),
+                     plant.hand_position()))
+        flat.extend(plant.centre().tolist())
+        flat.append(f_meas)
+        flat.append(u)
+        flat.extend(observer.x.tolist())
+        self._nrow += 1
         if self._n % self.every_3d == 0:
             if self._mujoco:
                 (top, end), q = self._pose_getters[0](), self._pose_getters[1]()
@@ -458,7 +468,8 @@ class RunLogger:
         """Send the buffered ticks as columns."""
         if not self._nrow:
             return
-        a = self._buf[:self._nrow].copy()
+        a = np.array(self._flat, dtype=float).reshape(self._nrow, -1)
+        self._flat = []
         pose = np.array(self._pose, dtype=float) if self._pose else None
         pose_i = np.array(self._pose_i, dtype=int)
         self._nrow, self._pose, self._pose_i = 0, [], []
