@@ -88,9 +88,15 @@ stays available; it does not sustain our twin (above). What the default changes,
    where the open loop loses ~11 % of E per half cycle). α0 = 190 starts near it; K_p = 300,
    K_i = 60 (per unit relative deficit) settle in ~5 bottoms; K_p = 1000, K_i = 100 made α
    follow the ~1 % estimate noise and the climbs spread ±5 %.
-5. **E_d = 0.85 × the energy at the first bottom** (``E_d_ratio``): the first bottom's energy
+5. **E_d = 0.65 × the energy at the first bottom** (``E_d_ratio``): the first bottom's energy
    is that of a fall from the fully wound state, so holding it means climbing back into the
-   hand; any overshoot winds the yo-yo fully and the trick is lost.
+   hand; any overshoot winds the yo-yo fully and the trick is lost. A model that believes the
+   wrong J or the thin-string geometry biases the virtual energy, and the real yo-yo is then
+   regulated higher than meant: at 0.85 both mismatch runs of issue 4 (J +10%, past model)
+   climbed into the hand and were lost; at 0.65 (climb ~5.4 cm) they sustain 120 s. Measured
+   on the full plant, 120 s, `yoyo run --set control.E_d_ratio=R`: R = 0.6, 0.65 and 0.85
+   sustain; 0.7 and 0.75 lose the trick after 50-65 bottoms (the θ innovations alternate in
+   sign and grow until a re-synchronisation); not understood yet.
 6. **A softer holding servo** (``hand.kp = 300 N/m``, ``hand.kd = 6 N s/m``; a stiff
    2000 / 20 was the first choice, and with it no push or pull does work): a
    push of ~2 N then moves the hand ~6-7 mm (the lift that does the work), and with the

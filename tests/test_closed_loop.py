@@ -19,10 +19,15 @@ def test_closed_loop_sustains_the_full_plant():
     r = run_closed_loop(cfg, 14.0, plant="mujoco")
     assert r["status"] == "ok", r["reason"]
     b = [x for x in r["bottoms"] if x["theta_dot"] is not None]
-    assert len(b) >= 14                       # ~0.85 s per half cycle at a ~7.6 cm climb
+    assert len(b) >= 14                       # ~0.8 s per half cycle at a ~5.4 cm climb
     w = np.abs([x["theta_dot"] for x in b])
-    # open loop the 14th bottom would be below 0.7 of the 2nd; closed loop it holds
-    assert w[-1] > 0.9 * w[1]
+    # open loop the 14th bottom would be below 0.6 of the 1st (39 -> 22 rad/s in 12 bottoms);
+    # closed loop the spin settles where the energy loop puts it: the true spin energy of the
+    # last bottoms within 8% of E_d (the ~1.5% estimation error doubles in E) and steady
+    E_true = 0.5 * cfg.yoyo.J * w[-4:] ** 2
+    assert np.all(np.abs(E_true / r["E_d"] - 1.0) < 0.08)
+    assert np.ptp(w[-4:]) < 0.01 * w[-1]
+    assert w[-1] > 0.7 * w[0]
     # the observer tracks the real spin rate, and every real bottom was used
     errs = np.abs([x["theta_dot_error"] for x in b[3:]])
     assert errs.max() < 0.05

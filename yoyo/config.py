@@ -351,7 +351,7 @@ class ControlConfig:
     xi: str = _check(_choice("V", "deficit"), "deficit",
                      "xi_k of Eq. (25): V = (E - E_d)^2 / 2 [J^2] (the paper), or the signed "
                      "relative deficit (E_d - E) / E_d [-]")
-    E_d_ratio: float = _check(_range(0.0, 2.0, lo_open=True), 0.85,
+    E_d_ratio: float = _check(_range(0.0, 2.0, lo_open=True), 0.65,
                               "with control.E_d null: E_d = this x the energy at the first bottom")
 
 
