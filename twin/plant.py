@@ -92,11 +92,14 @@ class Sensor:
             a = 1.0 - math.exp(-2.0 * math.pi * self.lowpass * self.period)
             self._filtered += a * (raw - self._filtered)
             raw = self._filtered
-        buf = self._buffer
-        buf.append(raw)
-        if len(buf) > self.delay_samples + 1:
-            del buf[0]
-        delayed = buf[0] if len(buf) > self.delay_samples else buf[0] * 0.0
+        if self.delay_samples:
+            buf = self._buffer
+            buf.append(raw)
+            if len(buf) > self.delay_samples + 1:
+                del buf[0]
+            delayed = buf[0] if len(buf) > self.delay_samples else buf[0] * 0.0
+        else:
+            delayed = raw
         if self.noise > 0.0:
             if self._noise_i >= len(self._noise_block):
                 self._noise_block = self.rng.normal(0.0, self.noise, 4096).tolist()
@@ -164,6 +167,7 @@ class Plant:
         self._sensordata = self.data.sensordata
         self._eq_active = self.data.eq_active
         self._warning_number = self.data.warning.number      # a view: updated in place
+        self._no_warning = bytes(self._warning_number.nbytes)
         self.hand_force_command = 0.0
         self.sensor = Sensor(self, cfg)
         self.reset()
@@ -257,6 +261,10 @@ class Plant:
         qs, qp, vs, vp = self._q_spin, self._q_pivot, self._v_spin, self._v_pivot
         dt = self._dt
         ev = self._events
+        ctrl, u_fric, q_lever = self._ctrl, self._u_fric, self._q_lever
+        twist = self._twist_coupling * self._e if self._twist_coupling else 0.0
+        qfrc = self.data.qfrc_applied
+        v_twist = self._v_twist if twist else 0
         remaining = n
         while remaining > 0:
             th0 = q[qs] + q[qp]
@@ -275,9 +283,10 @@ class Plant:
                 b = math.sqrt(dist * 0.01) / dt
                 k = int(a if a < b else b)
                 k = 1 if k < 1 else (remaining if k > remaining else k)
-            self._ctrl[self._u_fric] = q[self._q_lever]
-            if self._twist_coupling:
-                self._update_friction()
+            lever = q[q_lever]
+            ctrl[u_fric] = lever                 # spin friction -e R(θ) θ̇: ctrl = R
+            if twist:
+                qfrc[v_twist] = twist * lever * thd0
             mujoco.mj_step(m, d, k)
             remaining -= k
             th1 = q[qs] + q[qp]
@@ -294,7 +303,7 @@ class Plant:
                 t = d.time - k * dt * (1.0 - s)
                 self._apex(t)
         w = self._warning_number
-        if w.any():
+        if w.tobytes() != self._no_warning:      # ~4x cheaper than w.any() per call
             self._raise_warning(w)
 
     def _events_between(self, th0, th1, thd0, thd1, k) -> None:
