@@ -24,6 +24,7 @@ from yoyo.observer.detector import BottomDetector
 from yoyo.observer.ilo import ImpulsiveLuenbergerObserver
 from yoyo.observer.model import YoyoModel
 from yoyo.observer.simulate import _accel, _Recorder, _scan_step, rk4_advance
+from yoyo.twin.plant import SignalPath
 
 __all__ = ["AnalyticPlant", "make_plant", "run_closed_loop", "hand_servo_force"]
 
@@ -168,13 +169,13 @@ def _run_closed_loop(cfg: Config, duration: float, plant: str, progress: bool, l
     # pulse, and the real yo-yo is taken to be where the model was at its event (see
     # ImpulsiveLuenbergerObserver.correct). Unpaired real events fall back to θ_b + π/2.
     model_det = BottomDetector.from_config(cfg)
-    model_path = _KnownSensorPath(cfg)
+    model_path = SignalPath(cfg.sensor)
     pending_real: list[dict] = []
     model_events: list[dict] = []
     window = cfg.observer.pairing_window
     report_every = max(1, n_ticks // 100)
     compensate = cfg.detector.hand_compensation
-    comp_path, comp_model_path = _KnownSensorPath(cfg), _KnownSensorPath(cfg)
+    comp_path, comp_model_path = SignalPath(cfg.sensor), SignalPath(cfg.sensor)
     m_yoyo = cfg.model_params.m
     dt_c2 = dt_c * dt_c
     y0 = plant_obj.hand_position()
@@ -282,37 +283,6 @@ def _due(pending: list[dict], model_events: list[dict], t: float, window: float)
     # model events that no real event can claim any more
     model_events[:] = [m for m in model_events if t - m["t"] < 2 * window]
     return ready
-
-
-class _KnownSensorPath:
-    """The deterministic part of the force sensor (sampling, low-pass, delay), which the robot
-    knows, applied to the observer's predicted tension so that both signals look alike."""
-
-    def __init__(self, cfg: Config):
-        s = cfg.sensor
-        self.period = 1.0 / s.rate
-        self.lowpass = s.lowpass
-        self.delay = int(round(s.delay * s.rate))
-        self._next = 0.0
-        self._buf: list[float] = []
-        self._y: float | None = None
-        self._out = 0.0
-
-    def update(self, t: float, value: float) -> float:
-        if t + 1e-12 < self._next:
-            return self._out
-        self._next = (math.floor(t / self.period + 1e-9) + 1) * self.period
-        if self.lowpass > 0:
-            if self._y is None:
-                self._y = value
-            a = 1.0 - math.exp(-2.0 * math.pi * self.lowpass * self.period)
-            self._y += a * (value - self._y)
-            value = self._y
-        self._buf.append(value)
-        if len(self._buf) > self.delay + 1:
-            del self._buf[0]
-        self._out = self._buf[0]
-        return self._out
 
 
 def _result(cfg, duration, plant_name, plant, events, status, reason, ctrl) -> dict:

@@ -49,23 +49,72 @@ class PlantWarning(RuntimeError):
     """MuJoCo raised a warning while stepping the plant (names the warning)."""
 
 
+class SignalPath:
+    """The deterministic part of the force sensor: sampling at ``sensor.rate`` (zero-order hold),
+    a first-order low-pass (``sensor.lowpass`` Hz; 0: off) and a transport delay
+    (``sensor.delay`` s; the output is 0 until the delay has filled). The robot knows this part,
+    so the closed loop also runs its predicted tension through one (``tools/closed_loop.py``).
+    """
+
+    def __init__(self, sensor_cfg):
+        self.period = 1.0 / sensor_cfg.rate
+        self.lowpass = sensor_cfg.lowpass
+        self.delay_samples = int(round(sensor_cfg.delay * sensor_cfg.rate))
+        self._a = 1.0 - math.exp(-2.0 * math.pi * self.lowpass * self.period) if self.lowpass else 1.0
+        self.reset()
+
+    def reset(self) -> None:
+        self._next = 0.0
+        self._buffer: list[float] = []
+        self._filtered: float | None = None
+        self.output = 0.0
+
+    def due(self, t: float) -> bool:
+        """Whether a sample is due at time t (and, if so, schedule the next one)."""
+        if t + 1e-12 < self._next:
+            return False
+        self._next = (math.floor(t / self.period + 1e-9) + 1) * self.period
+        return True
+
+    def push(self, raw: float) -> float:
+        """Take one sample: low-pass, delay; returns (and holds) the output."""
+        if self.lowpass > 0.0:
+            if self._filtered is None:
+                self._filtered = raw
+            self._filtered += self._a * (raw - self._filtered)
+            raw = self._filtered
+        if self.delay_samples:
+            buf = self._buffer
+            buf.append(raw)
+            if len(buf) > self.delay_samples + 1:
+                del buf[0]
+            raw = buf[0] if len(buf) > self.delay_samples else 0.0
+        self.output = raw
+        return raw
+
+    def update(self, t: float, value: float) -> float:
+        """Sample ``value`` if a sample is due at t; return the held output."""
+        if self.due(t):
+            self.push(value)
+        return self.output
+
+
 class Sensor:
     """The force sensor at the hand: a real MuJoCo force sensor plus the ``sensor.*`` knobs.
 
-    The true string tension (component of the sensor's force along the string) is sampled at
-    ``rate`` Hz (zero-order hold between samples), delayed by ``delay`` s, low-passed (first
-    order, ``lowpass`` Hz cut-off; 0 off), biased by ``bias`` N and has white noise of standard
+    The true string tension (component of the sensor's force along the string) goes through the
+    :class:`SignalPath` (sampling at ``rate`` Hz with zero-order hold, ``delay`` s, first-order
+    low-pass at ``lowpass`` Hz), then gets a bias of ``bias`` N and white noise of standard
     deviation ``noise`` N from a seeded :class:`numpy.random.Generator`.
     """
 
     def __init__(self, plant: Plant, cfg: Config, seed: int | None = None):
         s = cfg.sensor
         self.plant = plant
-        self.period = 1.0 / s.rate
+        self.path = SignalPath(s)
+        self.period = self.path.period
         self.noise = s.noise
         self.bias = s.bias
-        self.lowpass = s.lowpass
-        self.delay_samples = int(round(s.delay * s.rate))
         self._seed = s.seed if s.seed is not None else (cfg.run.seed if seed is None else seed)
         self.reset()
 
@@ -73,33 +122,16 @@ class Sensor:
         self.rng = np.random.default_rng(self._seed)
         self._noise_block: list[float] = []      # drawn 4096 at a time (same numbers, less overhead)
         self._noise_i = 0
-        self._next = 0.0
-        self._buffer: list[float] = []
-        self._filtered: float | None = None
+        self.path.reset()
         self._value = 0.0
         self.t_sample = -math.inf
 
     def update(self) -> float:
         """Take a sample if one is due at the plant's current time; return the held output [N]."""
         t = self.plant.time
-        if t + 1e-12 < self._next:
+        if not self.path.due(t):
             return self._value
-        self._next = (math.floor(t / self.period + 1e-9) + 1) * self.period
-        raw = self.plant.tension()
-        if self.lowpass > 0.0:
-            if self._filtered is None:
-                self._filtered = raw
-            a = 1.0 - math.exp(-2.0 * math.pi * self.lowpass * self.period)
-            self._filtered += a * (raw - self._filtered)
-            raw = self._filtered
-        if self.delay_samples:
-            buf = self._buffer
-            buf.append(raw)
-            if len(buf) > self.delay_samples + 1:
-                del buf[0]
-            delayed = buf[0] if len(buf) > self.delay_samples else buf[0] * 0.0
-        else:
-            delayed = raw
+        delayed = self.path.push(self.plant.tension())
         if self.noise > 0.0:
             if self._noise_i >= len(self._noise_block):
                 self._noise_block = self.rng.normal(0.0, self.noise, 4096).tolist()
