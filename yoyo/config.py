@@ -265,7 +265,7 @@ class ObserverConfig:
     estimate_friction: bool = _check(_boolean, False,
                                      "also estimate the spin friction e (a third observer state, "
                                      "relative to model.params.e): absorbs the plant's unmodelled "
-                                     "losses")
+                                     "losses (errors 1.4% -> 0.3%) but loses the J/past mismatch runs")
     friction_pole: float = _check(_range(0.0, 0.999), 0.7,
                                   "the eigenvalue placed for the friction state (closer to 1: "
                                   "slower, smoother adaptation)")
