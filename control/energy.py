@@ -68,9 +68,12 @@ stays available; it does not sustain our twin (above). What the default changes,
 1. **Push** (``direction=push``), magnitude α × the Eq. (23)/(24) bracket at the current
    |θ̇_v|: it grows from zero at the apex with θ̇_v, so the hand sinks slowly while the tension
    is low (~0.47 N) during the fall.
-2. **No per-tick E < E_d gate.** Cutting the push mid-fall is a force step that rings the
-   hand/string (a ~1.3 N spike and dip the detector takes for a bottom). The energy is held by
-   α instead (item 4).
+2. **The E < E_d gate, smoothed** (``energy_gate``): cutting the push mid-fall was a force
+   step that rang the hand/string (a ~1.3 N spike and dip the detector took for a bottom); the
+   gate now starts the same raised-cosine fade as the release (item 3), and the detectors see
+   the force minus the hand's own m·ÿ_t (``detector.hand_compensation``). The energy itself is
+   held by α (item 4); in steady state the gate rarely fires before the pulse (120 s runs with
+   and without it differ by < 0.1% in the climb spread).
 3. **Smooth release on the measured pulse** (``release_trigger=sensor``): the push fades out by
    a raised cosine over ``release_time`` (40 ms) from the moment the force sensor shows the
    bottom pulse has begun (:attr:`BottomDetector.onset`, armed only within
@@ -188,6 +191,8 @@ class EnergyController:
         self._width = c.release_width
         self._deficit = c.xi == "deficit"
         self._sensor_trigger = c.release_trigger == "sensor"
+        self._energy_gate = c.energy_gate
+        self._fall_sign = 0.0
         self._t_release: float | None = None
         self._f_release = 0.0
         self._done = False
@@ -202,13 +207,16 @@ class EnergyController:
             return 0.0
         w = self._width
         if self._sensor_trigger:
-            if d > w:
-                self._t_release = None           # a new fall: re-arm
+            sgn = 1.0 if thd > 0.0 else -1.0
+            if sgn != self._fall_sign:           # past an apex: a new fall, re-arm
+                self._fall_sign = sgn
+                self._t_release = None
                 self._done = False
             if self._done:
                 return 0.0
             if self._t_release is None:
-                if d > 0.5 * math.pi and not (onset and d < w):
+                gate = self._energy_gate and self._half_J * thd * thd >= self.E_d
+                if d > 0.5 * math.pi and not (onset and d < w) and not gate:
                     base = self._ce * abs(thd) - self._cw * thd * thd
                     return self._limit(self._sign * self.alpha * base)
                 # the measured pulse has begun (or the model is well into its transition)

@@ -299,3 +299,17 @@ def test_deficit_pi_antiwindup_at_alpha_one():
     assert c.alpha == 1.0
     c.on_bottom(6.0, math.sqrt(2 * 0.04 * 0.99 / P.J))   # 1 % below: alpha leaves the clamp
     assert c.alpha == pytest.approx(1.0 + 100.0 * 0.01, rel=1e-6)
+
+
+def test_shaped_energy_gate_fades_out_once_E_reaches_E_d():
+    """The paper's condition (push only while E < E_d), with the shaped law's smooth fade:
+    E_d = 0.02 J is reached at θ̇ = sqrt(2 E_d / J) = 25.8 rad/s."""
+    c = shaped(E_d=0.02, release_trigger="sensor", release_time=0.04)
+    assert c.force(THB - 6.0, 20.0, RIGHT, t=1.00) < 0.0             # E = 0.012 J < E_d
+    f0 = c.force(THB - 5.0, 30.0, RIGHT, t=1.01)                      # E = 0.027 J: fade starts
+    assert f0 == pytest.approx(-c.alpha * eq23(30.0), rel=1e-12)
+    assert c.force(THB - 4.5, 31.0, RIGHT, t=1.03) == pytest.approx(0.5 * f0)
+    assert c.force(THB - 4.0, 32.0, RIGHT, t=1.06) == 0.0
+    no_gate = shaped(E_d=0.02, release_trigger="sensor", energy_gate=False)
+    assert no_gate.force(THB - 5.0, 30.0, RIGHT, t=1.01) < 0.0
+    assert no_gate.force(THB - 4.0, 32.0, RIGHT, t=1.06) < 0.0

@@ -346,6 +346,9 @@ class ControlConfig:
                                   "shaped law: fade by the virtual angle (model), or in time from "
                                   "the onset of the measured bottom pulse (sensor), armed within "
                                   "control.release_width of the virtual bottom")
+    energy_gate: bool = _check(_boolean, True,
+                               "shaped law, sensor trigger: also start the fade as soon as the "
+                               "virtual E reaches E_d (the paper's E < E_d condition, smoothed)")
     release_time: float = _check(_range(0.001, 1.0), 0.04,
                                  "shaped law, sensor trigger: duration of the raised-cosine fade [s]")
     xi: str = _check(_choice("V", "deficit"), "deficit",
