@@ -57,7 +57,7 @@ def start_run(args, cfg, command: str = "run"):
     from yoyo.tools.rerun_log import RunLogger, open_recording
 
     rec, path = open_recording(args, command)
-    logger = RunLogger(rec, cfg)
+    logger = RunLogger(rec, cfg, live=bool(getattr(args, "spawn", False) or getattr(args, "connect", None)))
     logger.path = path
     return logger
 

@@ -366,13 +366,16 @@ class RunLogger:
     rate_series : float
         Rate of the time series [Hz] (at most the control rate; events are logged exactly).
     flush_rows : int
-        Send the buffers at least every this many ticks (and at every bottom event).
+        Send the buffered series at least every this many rows.
+    live : bool
+        A viewer watches (``--spawn``/``--connect``): also send the series at every bottom.
     """
 
     def __init__(self, rec: rr.RecordingStream, cfg, rate_3d: float = RATE_3D,
-                 rate_series: float = RATE_SERIES, flush_rows: int = 5000):
+                 rate_series: float = RATE_SERIES, flush_rows: int = 5000, live: bool = False):
         self.rec = rec
         self.cfg = cfg
+        self.live = live
         self.every_series = max(1, int(round(cfg.run.control_rate / rate_series)))
         # 3D poses on a subset of the recorded rows
         self.every_3d = self.every_series * max(
@@ -443,8 +446,10 @@ class RunLogger:
             self.flush()
 
     def event(self, record: dict) -> None:
-        """A bottom event as the loop handled it: flush, then log the markers and the text."""
-        self.flush()
+        """A bottom event as the loop handled it: the markers and the text (and, when a viewer
+        watches live, a flush of the buffered series first, so the plots keep up)."""
+        if self.live:
+            self.flush()
         self.events.append(record)
         rec = self.rec
         te = record["t_event"]
