@@ -235,3 +235,28 @@ def test_disc_orientation_is_the_spin_angle(mujoco_run, side):
     err = _wrap(angle - (np.interp(tm, t, th) - ths))
     # float32 quaternions: 1e-6 rad; the real yo-yo's tilt and twist: a few degrees at most
     assert np.max(np.abs(err)) < (0.1 if side == "real" else 1e-5)
+
+
+def test_render_logs_camera_frames(tmp_path):
+    """--render: JPEG frames of the MuJoCo offscreen camera under real/camera, one per 3D pose,
+    each a decodable image of the configured size."""
+    import io
+
+    from PIL import Image
+
+    rrd = tmp_path / "render.rrd"
+    code = main(["run", "--duration", "1", "--render", "--no-progress", "--rrd", str(rrd)])
+    assert code in (0, 1)
+    data = read_recording(str(rrd))
+    t, blobs = data["/real/camera"]["EncodedImage:blob"]
+    cfg = load_config(None, [])
+    n_ticks = round(1.0 * cfg.run.control_rate)
+    every = max(1, round(cfg.run.control_rate / RATE_SERIES))
+    every_3d = every * max(1, round(cfg.run.control_rate / (RATE_3D * every)))
+    assert len(t) == -(-n_ticks // every_3d)
+    x = blobs[-1]
+    while isinstance(x, (list, tuple)) and len(x) == 1:
+        x = x[0]
+    img = Image.open(io.BytesIO(np.asarray(x, dtype=np.uint8).tobytes()))
+    assert img.size == (320, 240)
+    assert np.asarray(img).mean() > 1.0          # not a black frame: the scene was drawn

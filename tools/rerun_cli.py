@@ -33,6 +33,9 @@ def add_arguments(p) -> None:
     g.add_argument("--connect", nargs="?", const=DEFAULT_URL, default=None, metavar="URL",
                    help=f"also stream to a running Rerun viewer (default URL {DEFAULT_URL})")
     g.add_argument("--no-rerun", action="store_true", help="no Rerun recording")
+    g.add_argument("--render", action="store_true",
+                   help="also record the MuJoCo offscreen camera (real/camera, 30 Hz, JPEG); "
+                        "MUJOCO_GL=egl is used when there is no display")
 
 
 def default_rrd_path(command: str, runs_dir: str | os.PathLike = "runs") -> Path:
@@ -57,7 +60,8 @@ def start_run(args, cfg, command: str = "run"):
     from yoyo.tools.rerun_log import RunLogger, open_recording
 
     rec, path = open_recording(args, command)
-    logger = RunLogger(rec, cfg, live=bool(getattr(args, "spawn", False) or getattr(args, "connect", None)))
+    logger = RunLogger(rec, cfg, live=bool(getattr(args, "spawn", False) or getattr(args, "connect", None)),
+                       render=bool(getattr(args, "render", False)))
     logger.path = path
     return logger
 

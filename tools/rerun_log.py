@@ -93,7 +93,8 @@ def open_recording(args, command: str, real: bool = True, virtual: bool = True
         url = url or DEFAULT_URL
     if url:
         sinks.append(rr.GrpcSink(url))
-    rec.set_sinks(*sinks, default_blueprint=blueprint(real=real, virtual=virtual))
+    rec.set_sinks(*sinks, default_blueprint=blueprint(real=real, virtual=virtual,
+                                                      camera=bool(getattr(args, "render", False))))
     rec.send_recording_name(f"yoyo {command}")
     return rec, path
 
@@ -113,8 +114,9 @@ PLOTS = (("theta", "θ [rad]"), ("theta_dot", "θ̇ [rad/s]"), ("height", "y, y_
          ("effects", "MuJoCo effects"))
 
 
-def blueprint(real: bool = True, virtual: bool = True) -> rrb.Blueprint:
-    """Two 3D views side by side on top, the time series below (one timeline links them all)."""
+def blueprint(real: bool = True, virtual: bool = True, camera: bool = False) -> rrb.Blueprint:
+    """Two 3D views side by side on top (and the MuJoCo camera with ``--render``), the time
+    series below (one timeline links them all)."""
     trail = rrb.VisibleTimeRanges(rrb.VisibleTimeRange(
         TIMELINE, start=rrb.TimeRangeBoundary.cursor_relative(seconds=-TRACE_SECONDS),
         end=rrb.TimeRangeBoundary.cursor_relative()))
@@ -124,6 +126,8 @@ def blueprint(real: bool = True, virtual: bool = True) -> rrb.Blueprint:
         if on:
             views.append(rrb.Spatial3DView(origin=name, name=title,
                                            overrides={f"/{name}/trace": trail}))
+    if camera:
+        views.append(rrb.Spatial2DView(origin="real/camera", name="MuJoCo camera"))
     plots = [rrb.TimeSeriesView(origin=f"plots/{key}", name=title) for key, title in PLOTS]
     bottom = rrb.Horizontal(rrb.Grid(*plots, grid_columns=3), rrb.TextLogView(origin="events",
                                                                                name="events"),
@@ -369,13 +373,19 @@ class RunLogger:
         Send the buffered series at least every this many rows.
     live : bool
         A viewer watches (``--spawn``/``--connect``): also send the series at every bottom.
+    render : bool
+        Also log the MuJoCo offscreen camera (``real/camera``, JPEG) at every 3D pose
+        (``--render``; needs an OpenGL context: ``MUJOCO_GL=egl`` on a machine without display).
     """
 
     def __init__(self, rec: rr.RecordingStream, cfg, rate_3d: float = RATE_3D,
-                 rate_series: float = RATE_SERIES, flush_rows: int = 5000, live: bool = False):
+                 rate_series: float = RATE_SERIES, flush_rows: int = 5000, live: bool = False,
+                 render: bool = False):
         self.rec = rec
         self.cfg = cfg
         self.live = live
+        self.render = render
+        self._camera = None
         self.every_series = max(1, int(round(cfg.run.control_rate / rate_series)))
         # 3D poses on a subset of the recorded rows
         self.every_3d = self.every_series * max(
@@ -407,6 +417,8 @@ class RunLogger:
         if self._mujoco:
             self._pose_getters = (plant.string_points, plant.disc_quat)
         self._plant_model = getattr(plant, "model", None) if not self._mujoco else None
+        if self.render and self._mujoco:
+            self._camera = PlantCamera(plant)
         rec = self.rec
         _log_static_body(rec, "real", REAL_COLOR, _disc_geometry(plant))
         _log_static_body(rec, "virtual", VIRTUAL_COLOR)
@@ -435,6 +447,8 @@ class RunLogger:
         flat.extend(observer.x.tolist())
         self._nrow += 1
         if self._n % self.every_3d == 0:
+            if self._camera is not None:
+                self._camera.log(self.rec, t, plant)
             if self._mujoco:
                 (top, end), q = self._pose_getters[0](), self._pose_getters[1]()
                 self._pose.append((*top, *end, *q, *[g() for g in self._effects]))
@@ -557,6 +571,26 @@ def _fmt(v, spec=".4g") -> str:
         return format(float(v), spec)
     except (TypeError, ValueError):
         return str(v)
+
+
+class PlantCamera:
+    """The MuJoCo offscreen renderer looking at the yo-yo from the front (the x-z plane)."""
+
+    def __init__(self, plant, width: int = 320, height: int = 240):
+        import mujoco
+
+        self.renderer = mujoco.Renderer(plant.model, height, width)
+        self.cam = mujoco.MjvCamera()
+        self.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.cam.lookat[:] = (0.0, 0.0, -0.055)
+        self.cam.distance = 0.32
+        self.cam.azimuth = 90.0
+        self.cam.elevation = -5.0
+
+    def log(self, rec, t: float, plant) -> None:
+        self.renderer.update_scene(plant.data, camera=self.cam)
+        rec.set_time(TIMELINE, duration=t)
+        rec.log("real/camera", rr.Image(self.renderer.render()).compress(jpeg_quality=80))
 
 
 def event_text(r: dict, observer=None) -> str:
