@@ -58,6 +58,8 @@ def print_summary(result: dict) -> None:
 
 
 def run(args, cfg: Config) -> dict:
+    if getattr(args, "render", False):
+        raise UsageError("--render: only `yoyo run` records the camera (simulate logs samples)")
     if args.plant == "mujoco":
         if args.method:
             raise UsageError("--method applies to --plant analytic only")
