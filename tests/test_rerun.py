@@ -260,3 +260,12 @@ def test_render_logs_camera_frames(tmp_path):
     img = Image.open(io.BytesIO(np.asarray(x, dtype=np.uint8).tobytes()))
     assert img.size == (320, 240)
     assert np.asarray(img).mean() > 1.0          # not a black frame: the scene was drawn
+
+
+def test_default_rrd_paths_do_not_collide(tmp_path):
+    from yoyo.tools.rerun_cli import default_rrd_path
+
+    first = default_rrd_path("run", tmp_path)
+    first.write_bytes(b"")
+    second = default_rrd_path("run", tmp_path)
+    assert second != first and second.parent == first.parent

@@ -39,8 +39,15 @@ def add_arguments(p) -> None:
 
 
 def default_rrd_path(command: str, runs_dir: str | os.PathLike = "runs") -> Path:
+    """``runs/<command>-<YYYYmmdd-HHMMSS>.rrd``, with ``-2``, ``-3``... if that file exists (two
+    runs started in the same second must not overwrite each other)."""
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path(runs_dir) / f"{command}-{stamp}.rrd"
+    path = Path(runs_dir) / f"{command}-{stamp}.rrd"
+    k = 2
+    while path.exists():
+        path = Path(runs_dir) / f"{command}-{stamp}-{k}.rrd"
+        k += 1
+    return path
 
 
 def _check_path(args) -> None:
