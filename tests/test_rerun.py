@@ -269,3 +269,13 @@ def test_default_rrd_paths_do_not_collide(tmp_path):
     first.write_bytes(b"")
     second = default_rrd_path("run", tmp_path)
     assert second != first and second.parent == first.parent
+
+
+def test_event_log_is_on_the_timeline(mujoco_run):
+    """Every events/ line is temporal: a static TextLog on the same entity would shadow all of
+    them in the viewer (the events panel then shows nothing)."""
+    res, data, _ = mujoco_run
+    t, text = data["/events"]["TextLog:text"]
+    assert all(x is not None for x in t)
+    assert t[0] == 0.0 and "closed loop" in str(text[0])
+    assert len(t) >= len(res["bottoms"]) + 1

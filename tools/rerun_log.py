@@ -423,8 +423,11 @@ class RunLogger:
         _log_static_body(rec, "real", REAL_COLOR, _disc_geometry(plant))
         _log_static_body(rec, "virtual", VIRTUAL_COLOR)
         _log_static_plots(rec, True, True, bool(self._effects))
+        # on the timeline, not static: static data of an entity shadows all its temporal data in
+        # the viewer, which hid every event line behind this one
+        rec.set_time(TIMELINE, duration=0.0)
         rec.log("events", rr.TextLog(f"closed loop on the {'mujoco' if self._mujoco else 'analytic'} "
-                                     "plant; entities real/, virtual/, plots/", level="INFO"), static=True)
+                                     "plant; entities real/, virtual/, plots/", level="INFO"))
         self._started = True
 
     # -- the two hooks ------------------------------------------------------------------------------
