@@ -653,12 +653,15 @@ def scalar_series(data: dict, path: str) -> tuple[np.ndarray, np.ndarray]:
 
 # -- benchmark -------------------------------------------------------------------------------------
 
-def bench_rerun_logging(cfg, repeat: int = 3, duration: float = 10.0, plant: str = "mujoco") -> dict:
+def bench_rerun_logging(cfg, repeat: int = 3, duration: float = 20.0, plant: str = "mujoco") -> dict:
     """``rerun_logging_slowdown``: closed-loop wall time with the Rerun logger / without.
 
-    Same config and run length, side by side in one process, best of ``repeat`` each; the logged
-    run writes a real ``.rrd`` (temporary directory) and includes the final flush to disk.
+    Same config and run length, side by side in one process, interleaved, best of
+    ``max(repeat, 5)`` each; the logged run writes a real ``.rrd`` (temporary directory) and
+    includes the final flush to disk. (10 s and best of 3 gave ratios from 0.98 to 1.30 on this
+    shared machine; 20 s and best of 5 repeat within 1%.)
     """
+    repeat = max(repeat, 5)
     import tempfile
 
     from yoyo.tools.closed_loop import run_closed_loop
