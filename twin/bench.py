@@ -29,8 +29,11 @@ def _best(fn, repeat):
     return best
 
 
-def bench_plant(cfg: Config, repeat: int = 3, duration: float = 2.0) -> dict:
-    """Ratios and costs of the plant loop; sim seconds per wall second in both presets."""
+def bench_plant(cfg: Config, repeat: int = 3, duration: float = 5.0) -> dict:
+    """Ratios and costs of the plant loop; sim seconds per wall second in both presets.
+
+    Best of ``max(repeat, 5)`` over 5 s each (2 s and best of 3 scattered by +-5% here)."""
+    repeat = max(repeat, 5)
     out_sps = {}
     ratios, costs = {}, {}
     for preset in ("full", "analytic-equivalent"):
