@@ -20,13 +20,18 @@ from yoyo.twin.plant import Plant
 __all__ = ["bench_plant"]
 
 
-def _best(fn, repeat):
-    best = float("inf")
+def _best_interleaved(fa, fb, repeat):
+    """Best wall time of each of two loops, run alternately (a slow spell of this shared
+    machine then hits both alike)."""
+    ta = tb = float("inf")
     for _ in range(repeat):
         t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        fa()
+        ta = min(ta, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        fb()
+        tb = min(tb, time.perf_counter() - t0)
+    return ta, tb
 
 
 def bench_plant(cfg: Config, repeat: int = 3, duration: float = 5.0) -> dict:
@@ -61,8 +66,7 @@ def bench_plant(cfg: Config, repeat: int = 3, duration: float = 5.0) -> dict:
             for _ in range(n):
                 step(m, d)
 
-        t_twin = _best(twin_loop, repeat)
-        t_bare = _best(bare_loop, repeat)
+        t_twin, t_bare = _best_interleaved(twin_loop, bare_loop, repeat)
         out_sps[preset] = duration / t_twin
         if preset == "full":
             ratios["twin_vs_bare_mj_step"] = t_bare / t_twin
