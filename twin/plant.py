@@ -299,8 +299,8 @@ class Plant:
         v_twist = self._v_twist if twist else 0
         remaining = n
         while remaining > 0:
-            th0 = q[qs] + q[qp]
-            thd0 = v[vs] + v[vp]
+            th0 = q.item(qs) + q.item(qp)          # .item(): Python floats, cheaper arithmetic
+            thd0 = v.item(vs) + v.item(vp)
             # steps that cannot reach an event angle (half the distance at the current rate,
             # and the distance reachable from rest at 100 rad/s^2, which bounds θ̈ here)
             e0, e1, e2 = ev
@@ -315,14 +315,14 @@ class Plant:
                 b = math.sqrt(dist * 0.01) / dt
                 k = int(a if a < b else b)
                 k = 1 if k < 1 else (remaining if k > remaining else k)
-            lever = q[q_lever]
+            lever = q.item(q_lever)
             ctrl[u_fric] = lever                 # spin friction -e R(θ) θ̇: ctrl = R
             if twist:
                 qfrc[v_twist] = twist * lever * thd0
             mujoco.mj_step(m, d, k)
             remaining -= k
-            th1 = q[qs] + q[qp]
-            thd1 = v[vs] + v[vp]
+            th1 = q.item(qs) + q.item(qp)
+            thd1 = v.item(vs) + v.item(vp)
             if self._phase == 1:
                 ten = self.tension()
                 if ten > self._peak:
