@@ -26,7 +26,7 @@ from yoyo.observer.model import YoyoModel
 from yoyo.observer.simulate import _accel, _Recorder, _scan_step, rk4_advance
 from yoyo.twin.plant import SignalPath
 
-__all__ = ["AnalyticPlant", "make_plant", "run_closed_loop", "hand_servo_force"]
+__all__ = ["AnalyticPlant", "make_plant", "run_closed_loop"]
 
 
 class AnalyticPlant:
@@ -111,13 +111,6 @@ def make_plant(cfg: Config, plant: str = "mujoco"):
     from yoyo.twin.plant import Plant
 
     return Plant.from_config(cfg, hand_mode="force")
-
-
-def hand_servo_force(cfg: Config, y: float, y_dot: float) -> float:
-    """The robot's holding servo on its own hand [N] (what it commands besides the pull)."""
-    h, p = cfg.hand, cfg.yoyo
-    ff = (p.m + p.m_t) * p.g if h.feedforward else 0.0
-    return ff + h.kp * (h.y0 - y) - h.kd * y_dot
 
 
 def _progress(frac: float, width: int = 30) -> None:
