@@ -187,7 +187,8 @@ class ImpulsiveLuenbergerObserver:
     def _apply(self, u: float) -> None:
         """Record the current tick and hold input u from now on."""
         p = self.prop
-        self.history.append(_Tick(p.t, p.x.copy(), u, p.Phi.copy(), p.A.copy(), p.t_piece, p.t_edge))
+        # Φ and A are replaced, never modified in place, by the propagator: references suffice
+        self.history.append(_Tick(p.t, p.x.copy(), u, p.Phi, p.A, p.t_piece, p.t_edge))
         p.u = u
 
     def step(self, t_next: float, u: float) -> None:
@@ -211,7 +212,7 @@ class ImpulsiveLuenbergerObserver:
         tick = ticks[i]
         p = self.prop
         p.t, p.x[:], p.u = tick.t, tick.x, tick.u
-        p.Phi, p.A = tick.Phi.copy(), tick.A.copy()
+        p.Phi, p.A = tick.Phi, tick.A
         p.t_piece, p.t_edge = tick.t_piece, tick.t_edge
         if t_event > p.t:
             p.advance(t_event)

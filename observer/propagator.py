@@ -27,6 +27,9 @@ __all__ = ["Propagator"]
 class Propagator:
     """Virtual state ``x`` (8-vector, numpy), time ``t``, input ``u`` and the running Φ.
 
+    ``x`` is advanced in place; ``Phi`` and ``A`` are only ever replaced by new arrays (the
+    observer's tick history keeps references to them).
+
     Parameters
     ----------
     model : YoyoModel

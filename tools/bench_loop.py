@@ -46,8 +46,14 @@ def bench_closed_loop(cfg: Config, repeat: int = 3) -> dict:
     def closed_loop():
         run_closed_loop(cfg, DURATION, plant="mujoco")
 
-    t_plant = _best(plant_loop, repeat)
-    t_loop = _best(closed_loop, repeat)
+    t_plant = t_loop = float("inf")
+    for _ in range(max(repeat, 5)):             # interleaved: a slow spell hits both alike
+        t0 = time.perf_counter()
+        plant_loop()
+        t_plant = min(t_plant, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        closed_loop()
+        t_loop = min(t_loop, time.perf_counter() - t0)
 
     # one event update: the observer 0.95 s into a run, corrected at a bottom 50 ms ago
     obs = ImpulsiveLuenbergerObserver(cfg)
