@@ -146,7 +146,6 @@ class ImpulsiveLuenbergerObserver:
         # optional third state: ρ = e / e_0, the spin friction the model uses relative to what it
         # believes (observer.estimate_friction): a constant of the flow, corrected at events
         self.estimate_friction = cfg.observer.estimate_friction and self.model.params.e > 0.0
-        self.rho = 1.0
         if self.estimate_friction:
             n = len(state_indices(self.model))
             self.block = [0, 2, n]
@@ -309,19 +308,16 @@ class ImpulsiveLuenbergerObserver:
             for i, v in zip(self.idx, z):
                 self.x[i] = float(v)
             if self.estimate_friction:
-                self.rho = float(min(max(z[-1], 0.0), 20.0))
-                self.prop.fast.friction = self.rho * self.model.params.e
+                self.prop.fast.friction = min(max(float(z[-1]), 0.0), 20.0) * self.model.params.e
                 upd.friction = self.prop.fast.friction
             # the corrected state may sit on the other side of a phase boundary: fine, the
             # phase is a function of θ alone
-            upd.theta_dot_after = float(self.x[4])
             if self._last_event_t is not None and upd.status == "corrected":
                 self.prop.partition = max(interval, 0.05) / self.partitions
             self._last_event_t = t_event
             self._last_direction = math.copysign(1.0, self.x[4])
             self.prop.restart()
-        else:
-            upd.theta_dot_after = float(self.x[4])
+        upd.theta_dot_after = float(self.x[4])
         self.updates.append(upd)
         for tick in replay:                  # the ticks since t_event, with their inputs
             self.prop.advance(tick.t)
@@ -342,6 +338,13 @@ class ImpulsiveLuenbergerObserver:
     @property
     def phase(self) -> Phase:
         return self.model.spool.phase(self.x[0])
+
+    @property
+    def rho(self) -> float:
+        """The spin friction the model uses, relative to ``model.params.e`` (1 unless
+        ``observer.estimate_friction``)."""
+        e = self.model.params.e
+        return self.prop.fast.friction / e if e > 0.0 else 1.0
 
     @property
     def hand_height(self) -> float:

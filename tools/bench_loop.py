@@ -10,8 +10,6 @@ The cost of one event update (``ImpulsiveLuenbergerObserver.correct``) is timed 
 
 from __future__ import annotations
 
-import time
-
 from yoyo.config import Config
 
 __all__ = ["bench_closed_loop"]
@@ -19,18 +17,11 @@ __all__ = ["bench_closed_loop"]
 DURATION = 5.0
 
 
-def _best(fn, repeat):
-    best = float("inf")
-    for _ in range(max(1, repeat)):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
 def bench_closed_loop(cfg: Config, repeat: int = 3) -> dict:
     from yoyo.observer.ilo import ImpulsiveLuenbergerObserver
+    from yoyo.tools.benchmarks import best_of
     from yoyo.tools.closed_loop import make_plant, run_closed_loop
+    from yoyo.twin.bench import best_interleaved
 
     plant = make_plant(cfg, "mujoco")
     n_sub = max(1, int(round((1.0 / cfg.run.control_rate) / plant.timestep)))
@@ -46,14 +37,7 @@ def bench_closed_loop(cfg: Config, repeat: int = 3) -> dict:
     def closed_loop():
         run_closed_loop(cfg, DURATION, plant="mujoco")
 
-    t_plant = t_loop = float("inf")
-    for _ in range(max(repeat, 5)):             # interleaved: a slow spell hits both alike
-        t0 = time.perf_counter()
-        plant_loop()
-        t_plant = min(t_plant, time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        closed_loop()
-        t_loop = min(t_loop, time.perf_counter() - t0)
+    t_plant, t_loop = best_interleaved(plant_loop, closed_loop, max(repeat, 5))
 
     # one event update: the observer 0.95 s into a run, corrected at a bottom 50 ms ago
     obs = ImpulsiveLuenbergerObserver(cfg)
@@ -61,13 +45,7 @@ def bench_closed_loop(cfg: Config, repeat: int = 3) -> dict:
     for _ in range(545):
         t = round(t + 1e-3, 9)
         obs.step(t, 0.0)
-    state = (list(obs.x), obs.t)
-
-    def one_update():
-        obs.correct(t - 0.05, 0.0)
-
-    t_upd = _best(one_update, 1)
-    del state
+    t_upd, _ = best_of(lambda: obs.correct(t - 0.05, 0.0), 1)
     return {"ratios": {"closed_loop_vs_plant": t_plant / t_loop},
             "costs": {"closed_loop_tick": t_loop / n_ticks, "plant_loop_tick": t_plant / n_ticks,
                       "observer_event_update": t_upd}}

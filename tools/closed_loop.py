@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import sys
+from bisect import bisect_left
 from dataclasses import replace
 
 import numpy as np
@@ -221,8 +222,7 @@ def _run_closed_loop(cfg: Config, duration: float, plant: str, progress: bool, l
                 events.append({"status": "self-induced", "t_event": ev["t"], "t_detected": t,
                                "model_event_t": mev["t"], "peak_tension": ev.get("peak")})
                 continue
-            j = int(np.searchsorted(enc_t, ev["t"]))
-            j = min(max(j, 0), len(enc_t) - 1)
+            j = min(bisect_left(enc_t, ev["t"]), len(enc_t) - 1)
             th_meas = thd_meas = None
             if mev is not None:
                 th_meas = mev["theta"]

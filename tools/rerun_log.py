@@ -36,7 +36,6 @@ viewer, all through one ``RecordingStream.set_sinks`` with the blueprint as the 
 from __future__ import annotations
 
 import math
-import time
 import uuid
 from pathlib import Path
 
@@ -665,6 +664,7 @@ def bench_rerun_logging(cfg, repeat: int = 3, duration: float = 20.0, plant: str
     import tempfile
 
     from yoyo.tools.closed_loop import run_closed_loop
+    from yoyo.twin.bench import best_interleaved
 
     def bare():
         return run_closed_loop(cfg, duration, plant=plant)
@@ -684,14 +684,7 @@ def bench_rerun_logging(cfg, repeat: int = 3, duration: float = 20.0, plant: str
             return res
 
         bare()                                   # warm-up (imports, JIT caches)
-        t_bare = t_log = math.inf
-        for _ in range(max(1, repeat)):          # interleaved: drifts hit both alike
-            t0 = time.perf_counter()
-            bare()
-            t_bare = min(t_bare, time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            logged()
-            t_log = min(t_log, time.perf_counter() - t0)
+        t_bare, t_log = best_interleaved(bare, logged, repeat)
     return {"ratios": {"rerun_logging_slowdown": t_log / t_bare},
             "costs": {"closed_loop_without_rerun": t_bare, "closed_loop_with_rerun": t_log},
             "details": {"rerun_logging_slowdown": {"duration_s": duration, "plant": plant,

@@ -17,12 +17,12 @@ import mujoco
 from yoyo.config import Config
 from yoyo.twin.plant import Plant
 
-__all__ = ["bench_plant"]
+__all__ = ["bench_plant", "best_interleaved"]
 
 
-def _best_interleaved(fa, fb, repeat):
+def best_interleaved(fa, fb, repeat: int) -> tuple[float, float]:
     """Best wall time of each of two loops, run alternately (a slow spell of this shared
-    machine then hits both alike)."""
+    machine then hits both alike). Shared by every side-by-side ratio of ``yoyo bench``."""
     ta = tb = float("inf")
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -66,7 +66,7 @@ def bench_plant(cfg: Config, repeat: int = 3, duration: float = 5.0) -> dict:
             for _ in range(n):
                 step(m, d)
 
-        t_twin, t_bare = _best_interleaved(twin_loop, bare_loop, repeat)
+        t_twin, t_bare = best_interleaved(twin_loop, bare_loop, repeat)
         out_sps[preset] = duration / t_twin
         if preset == "full":
             ratios["twin_vs_bare_mj_step"] = t_bare / t_twin
