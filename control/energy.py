@@ -116,13 +116,11 @@ from __future__ import annotations
 import math
 
 from yoyo.config import ControlConfig, YoyoParams
+from yoyo.observer.model import Phase
 
 __all__ = ["EnergyController", "fall_force"]
 
-_RIGHT, _TRANSITION, _LEFT = 0, 1, 2        # yoyo.observer.model.Phase values (IntEnum)
-
-
-def fall_force(params: YoyoParams, theta_dot: float, phase: int) -> float:
+def fall_force(params: YoyoParams, theta_dot: float, phase: Phase) -> float:
     r"""The bracket of Eq. (23) (right phase) or Eq. (24) (left phase), i.e. F_y / α [N].
 
     Parameters
@@ -131,13 +129,13 @@ def fall_force(params: YoyoParams, theta_dot: float, phase: int) -> float:
         The yo-yo the model believes (m, m_t, e, l_w used).
     theta_dot : float
         Spin rate :math:`\dot\theta_v` [rad/s].
-    phase : int
-        ``Phase.RIGHT`` (0) or ``Phase.LEFT`` (2); any other phase gives 0.
+    phase : Phase
+        ``Phase.RIGHT`` or ``Phase.LEFT``; any other phase gives 0.
     """
     p = params
-    if phase == _RIGHT:
+    if phase == Phase.RIGHT:
         s = 1.0
-    elif phase == _LEFT:
+    elif phase == Phase.LEFT:
         s = -1.0
     else:
         return 0.0
@@ -239,7 +237,7 @@ class EnergyController:
         mx = self._max
         return mx if f > mx else (-mx if f < -mx else f)
 
-    def force(self, theta_v: float, theta_dot_v: float, phase_v: int, t: float = 0.0,
+    def force(self, theta_v: float, theta_dot_v: float, phase_v: Phase, t: float = 0.0,
               onset: bool = False) -> float:
         r"""The control force on the hand beyond holding, :math:`F_y` [N] (zero-order hold).
 
@@ -249,8 +247,8 @@ class EnergyController:
             Virtual unwinding angle [rad] (unused by the law; kept for the closed loop's call).
         theta_dot_v : float
             Virtual spin rate [rad/s].
-        phase_v : int or Phase
-            Virtual phase (0 right, 1 transition, 2 left).
+        phase_v : Phase
+            Virtual phase.
 
         Returns
         -------
@@ -263,11 +261,11 @@ class EnergyController:
         thd = theta_dot_v
         if self._shaped:
             return self._shaped_force(theta_v, thd, t, onset)
-        if phase_v == _RIGHT:
+        if phase_v == Phase.RIGHT:
             if thd <= 0.0:
                 return 0.0
             base = self._ce * thd
-        elif phase_v == _LEFT:
+        elif phase_v == Phase.LEFT:
             if thd >= 0.0:
                 return 0.0
             base = -self._ce * thd

@@ -431,7 +431,7 @@ def _run(P, xt, kt, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record, grow):
     Events go to ``ev`` (rows [kind, t, a1, a2, x]); with ``record`` every step is sampled into
     ``tr`` and the recorder state ``rs`` = [running peak tension in the transition, centre height
     at the last transition exit (NaN: none), row of the pending bottom (-1: none)] is kept as
-    simulate._Recorder does: a bottom row gets its peak tension (a2) when its transition ends.
+    simulate.EventRecorder does: a bottom row gets its peak tension (a2) when its transition ends.
     Without ``grow`` the event buffer is never reallocated: the run returns ST_FULL before a step
     that might overflow it (the caller drains it and continues; that changes no value).
     Returns (t, xt, kt, nev, ntr, status, ev, tr).
@@ -482,14 +482,14 @@ def _run(P, xt, kt, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record, grow):
                 if after == 1:
                     rs[0] = -np.inf
         else:
-            # simulate._scan_step: bottom and apex strictly inside the step
+            # simulate.scan_step: bottom and apex strictly inside the step
             if (xt[0] < tb) != (x1[0] < tb):
                 s = _hermite_root(xt[0], x1[0], kt[0], k1n[0], h, tb)
                 xe = _interp(xt, x1, kt, k1n, h, s)
                 ten_b = _f_call(P, xe, -1, u_y)[1]
                 ev, nev = _push(ev, nev, EV_BOTTOM, t + s * h, ten_b, np.nan, xe)
                 if record:
-                    rs[2] = nev - 1            # replaces an earlier pending bottom, as _Recorder
+                    rs[2] = nev - 1            # replaces an earlier pending bottom, as EventRecorder
             if (xt[4] > 0) != (x1[4] > 0) and xt[4] != 0.0:
                 s = _hermite_root(xt[4], x1[4], kt[4], k1n[4], h, 0.0)
                 xe = _interp(xt, x1, kt, k1n, h, s)

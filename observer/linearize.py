@@ -24,7 +24,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from yoyo.observer.model import Phase, YoyoModel
-from yoyo.observer.simulate import _accel, rk4_advance
+from yoyo.observer.simulate import derivative, rk4_advance
 
 __all__ = ["state_indices", "reduce", "expand", "flow_jacobian", "saltation", "transition_matrix",
            "flow_map", "flow_map_jacobian"]
@@ -62,8 +62,8 @@ def flow_jacobian(model: YoyoModel, t: float, x, phase: Phase | None = None) -> 
         zp, zm = z.copy(), z.copy()
         zp[j] += h[j]
         zm[j] -= h[j]
-        fp = _accel(model, t, expand(model, zp, x), phase)[0]
-        fm = _accel(model, t, expand(model, zm, x), phase)[0]
+        fp = derivative(model, t, expand(model, zp, x), phase)[0]
+        fm = derivative(model, t, expand(model, zm, x), phase)[0]
         A[:, j] = [(fp[i] - fm[i]) / (2 * h[j]) for i in idx]
     return A
 
@@ -91,8 +91,8 @@ def saltation(model: YoyoModel, t: float, x_minus, boundary: float, direction: f
         DR[:, j] = (rp - rm) / (2 * h[j])
         DR[0, j] = 0.0
     x_plus = _reset(model, t, x_minus, boundary, direction)
-    f_minus = np.array([_accel(model, t, x_minus, before)[0][i] for i in idx])
-    f_plus = np.array([_accel(model, t, x_plus, after)[0][i] for i in idx])
+    f_minus = np.array([derivative(model, t, x_minus, before)[0][i] for i in idx])
+    f_plus = np.array([derivative(model, t, x_plus, after)[0][i] for i in idx])
     grad = np.zeros(n)
     grad[0] = 1.0
     return DR + np.outer(f_plus - DR @ f_minus, grad) / (grad @ f_minus)
@@ -123,7 +123,7 @@ def transition_matrix(model: YoyoModel, x0, t0: float, duration: float, n: int =
     idx = state_indices(model)
     Phi = np.eye(len(idx))
     t, x = t0, list(x0)
-    k, _ = _accel(model, t, x)
+    k, _ = derivative(model, t, x)
     t_end = t0 + duration
     edges = [t0 + duration * (i + 1) / n for i in range(n)]
     for edge in edges:
@@ -146,7 +146,7 @@ def transition_matrix(model: YoyoModel, x0, t0: float, duration: float, n: int =
 def flow_map(model: YoyoModel, x0, t0: float, duration: float, dt: float = 5e-4) -> list[float]:
     """The state after ``duration`` by the fixed-step hybrid propagation (no recording)."""
     t, x = t0, list(x0)
-    k, _ = _accel(model, t, x)
+    k, _ = derivative(model, t, x)
     t_end = t0 + duration
     while t < t_end - 1e-12:
         h, x, k, _, _ = rk4_advance(model, t, x, k, min(dt, t_end - t))

@@ -21,8 +21,8 @@ is, written out, :math:`M_r \dot v = f` with
 :math:`\mathrm{diag}(J, J_s)` (Eq. 2). Generalised forces (Eq. 3):
 :math:`h_v = [-R(\theta) e \dot\theta,\ -c \dot\theta_s,\ F_x,\ F_y - m_t g]`.
 
-Coordinates that are not free (θ_s held, hand fixed or prescribed) get their acceleration
-prescribed; the rest solve :math:`M_{FF} a_F = f_F - M_{FP} a_P`.
+Coordinates that are not free (θ_s held, hand fixed) have zero acceleration; the free ones
+solve :math:`M_{FF} a_F = f_F`.
 
 The unwinding angle θ runs monotonically through the phases (DESIGN §2): right for
 θ < θ_b, transition for θ_b <= θ < θ_b + π (θ_t = θ - θ_b), left for θ >= θ_b + π
@@ -210,21 +210,16 @@ class YoyoModel:
     hand : HandConfig
         ``fixed``: the hand is clamped; ``force``: the hand slides vertically under the holding
         servo :math:`F_y = F_{ff} + k_p (y_0 - y_t) - k_d \\dot y_t` plus the control force
-        :attr:`u_y` (zero-order hold, set by the caller); ``prescribed``: the caller passes
-        ``hand_trajectory(t) -> (y, ẏ, ÿ)``.
-    hand_trajectory : callable, optional
-        Required for ``prescribed`` hand motion.
+        :attr:`u_y` (zero-order hold, set by the caller).
     """
 
-    def __init__(self, params: YoyoParams, model: ModelConfig, hand: HandConfig,
-                 hand_trajectory=None):
+    def __init__(self, params: YoyoParams, model: ModelConfig, hand: HandConfig):
         self.params = params
         self.spool = Spool.from_params(params, model.variant, model.left_length)
         self.theta_s_free = model.theta_s == "free"
         self.exact = model.coupling == "exact"
         self.hand = hand
-        self.hand_mode = "prescribed" if hand_trajectory is not None else hand.mode
-        self.hand_trajectory = hand_trajectory
+        self.hand_mode = hand.mode
         self.smooth_switch = model.switch == "smooth"
         self.free = tuple([0] + ([1] if self.theta_s_free else [])
                           + ([3] if self.hand_mode == "force" else []))
@@ -265,20 +260,14 @@ class YoyoModel:
              Fy - p.m_t * p.g + gy]
         return M, f, (cx, cy, ax, ay, sx, sy, bx, by)
 
-    def prescribed_accel(self, t: float) -> list[float]:
-        a = [0.0, 0.0, 0.0, 0.0]
-        if self.hand_mode == "prescribed":
-            a[3] = self.hand_trajectory(t)[2]
-        return a
-
     def accelerations(self, t: float, x, phase: Phase | None = None) -> tuple[list[float], float]:
         """(v̇ as 4 floats, string tension [N]) at time t and state x (8 floats).
 
         ``phase`` pins the constraint set (default: the phase θ lies in)."""
         M, f, (cx, cy, ax, ay, sx, sy, bx, by) = self.mass_and_force(t, x, phase)
-        a = self.prescribed_accel(t)
+        a = [0.0, 0.0, 0.0, 0.0]            # the coordinates that are not free stay put
         free = self.free
-        rhs = [f[i] - sum(M[i][j] * a[j] for j in range(4) if j not in free) for i in free]
+        rhs = [f[i] for i in free]
         sol = _solve([[M[i][j] for j in free] for i in free], rhs)
         for i, val in zip(free, sol):
             a[i] = val
@@ -325,11 +314,7 @@ class YoyoModel:
     def initial_state(self, theta: float = 0.0, theta_dot: float = 0.0) -> list[float]:
         """Fully wound (θ = 0) at rest, hand at its rest height, string vertical."""
         h = self.hand
-        y0 = h.y0
-        yd0 = 0.0
-        if self.hand_mode == "prescribed":
-            y0, yd0, _ = self.hand_trajectory(0.0)
-        return [theta, 0.0, h.x0, y0, theta_dot, 0.0, 0.0, yd0]
+        return [theta, 0.0, h.x0, h.y0, theta_dot, 0.0, 0.0, 0.0]
 
     def switch_velocity(self, t: float, x_before, theta_new: float) -> list[float]:
         """Velocity after crossing a phase boundary (the centre's velocity map has a kink there).

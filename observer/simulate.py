@@ -22,9 +22,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from yoyo.observer.events import EventRecorder
 from yoyo.observer.model import Phase, YoyoModel
 
-__all__ = ["Trajectory", "simulate", "default_method", "rk4_advance"]
+__all__ = ["Trajectory", "simulate", "default_method", "derivative", "rk4_advance", "scan_step"]
 
 
 @dataclass
@@ -56,58 +57,36 @@ def default_method(model: YoyoModel) -> str:
 # Event bookkeeping shared by both integrators
 
 
-class _Recorder:
+class _Samples:
+    """The sampled trajectory of an offline run, with its events (:class:`EventRecorder`)."""
+
     def __init__(self, model: YoyoModel):
         self.model = model
         self.spool = model.spool
+        self.events = EventRecorder()
         self.t: list[float] = []
         self.x: list[list[float]] = []
         self.tension: list[float] = []
-        self.bottoms: list[dict] = []
-        self.apexes: list[dict] = []
-        self.switches: list[dict] = []
-        self._peak = -math.inf          # running max tension in the current transition
-        self._y_exit: float | None = None   # centre height at the end of the last transition
 
     def sample(self, t: float, x, tension: float) -> None:
         self.t.append(t)
         self.x.append(list(x))
         self.tension.append(tension)
         if self.spool.phase(x[0]) == Phase.TRANSITION:
-            self._peak = max(self._peak, tension)
-
-    def bottom(self, t: float, x, tension: float) -> None:
-        self._pending_bottom = {"t": t, "theta_dot": x[4], "tension": tension}
+            self.events.transition_tension(tension)
 
     def switch(self, t: float, x, before: Phase, after: Phase) -> None:
-        self.switches.append({"t": t, "from": before.name.lower(), "to": after.name.lower()})
-        if before == Phase.TRANSITION:
-            pending = getattr(self, "_pending_bottom", None)
-            if pending is not None:
-                pending["peak_tension"] = max(self._peak, pending["tension"])
-                self.bottoms.append(pending)
-                self._pending_bottom = None
-            self._y_exit = self.model.centre_position(x)[1]
-        if after == Phase.TRANSITION:
-            self._peak = -math.inf
-
-    def apex(self, t: float, x) -> None:
-        y = self.model.centre_position(x)[1]
-        climb = y - self._y_exit if self._y_exit is not None else None
-        self.apexes.append({"t": t, "y": y, "climb": climb, "theta": x[0],
-                            "side": self.spool.phase(x[0]).name.lower()})
+        self.events.switch(t, before, after, self.model.centre_position(x)[1])
 
     def finish(self, status: str, reason: str) -> Trajectory:
-        pending = getattr(self, "_pending_bottom", None)
-        if pending is not None:         # run ended inside a transition after the bottom
-            pending["peak_tension"] = max(self._peak, pending["tension"])
-            self.bottoms.append(pending)
+        ev = self.events
+        ev.finish()
         x = np.array(self.x)
         centre = np.array([self.model.centre_position(s) for s in self.x])
         phase = np.array([int(self.spool.phase(s[0])) for s in self.x])
         return Trajectory(t=np.array(self.t), x=x, phase=phase, tension=np.array(self.tension),
-                          centre=centre, bottoms=self.bottoms, apexes=self.apexes,
-                          switches=self.switches, status=status, reason=reason)
+                          centre=centre, bottoms=ev.bottoms, apexes=ev.apexes,
+                          switches=ev.switches, status=status, reason=reason)
 
 
 def _boundary_between(spool, th0: float, th1: float) -> float | None:
@@ -188,7 +167,8 @@ def _stop_reason(model: YoyoModel, x) -> tuple[str, str] | None:
     return None
 
 
-def _accel(model, t, x, phase=None):
+def derivative(model: YoyoModel, t: float, x, phase: Phase | None = None) -> tuple[list, float]:
+    """(dx/dt as a list of 8, string tension [N]) of the model at (t, x)."""
     a, ten = model.accelerations(t, x, phase)
     return [x[4], x[5], x[6], x[7], a[0], a[1], a[2], a[3]], ten
 
@@ -196,11 +176,11 @@ def _accel(model, t, x, phase=None):
 def _rk4(model, t, x, h, k1, phase):
     """One classical RK4 step with every stage in ``phase`` (no mixing across a boundary)."""
     x2 = [x[i] + 0.5 * h * k1[i] for i in range(8)]
-    k2, _ = _accel(model, t + 0.5 * h, x2, phase)
+    k2, _ = derivative(model, t + 0.5 * h, x2, phase)
     x3 = [x[i] + 0.5 * h * k2[i] for i in range(8)]
-    k3, _ = _accel(model, t + 0.5 * h, x3, phase)
+    k3, _ = derivative(model, t + 0.5 * h, x3, phase)
     x4 = [x[i] + h * k3[i] for i in range(8)]
-    k4, _ = _accel(model, t + h, x4, phase)
+    k4, _ = derivative(model, t + h, x4, phase)
     return [x[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) for i in range(8)]
 
 
@@ -222,7 +202,7 @@ def rk4_advance(model: YoyoModel, t: float, x, k, h: float):
     x1 = _rk4(model, t, x, h, k, phase)
     boundary = _boundary_between(spool, x[0], x1[0])
     if boundary is None:
-        k1, ten = _accel(model, t + h, x1)
+        k1, ten = derivative(model, t + h, x1)
         return h, x1, k1, ten, None
     hs = h * (boundary - x[0]) / (x1[0] - x[0])
     xs = _rk4(model, t, x, hs, k, phase)
@@ -234,14 +214,14 @@ def rk4_advance(model: YoyoModel, t: float, x, k, h: float):
     direction = 1.0 if x1[0] > x[0] else -1.0
     xs[0] = boundary - direction * 1e-12
     x_new = model.switch_velocity(t + hs, xs, boundary + direction * 1e-12)
-    k1, ten = _accel(model, t + hs, x_new)
+    k1, ten = derivative(model, t + hs, x_new)
     return hs, x_new, k1, ten, (phase, spool.phase(x_new[0]), boundary, direction, xs)
 
 
 def _simulate_rk4(model: YoyoModel, x, t0, duration, dt, record_every) -> Trajectory:
-    rec = _Recorder(model)
+    rec = _Samples(model)
     t, t_end = t0, t0 + duration
-    k, ten = _accel(model, t, x)
+    k, ten = derivative(model, t, x)
     rec.sample(t, x, ten)
     n = 0
     while t < t_end - 1e-12:
@@ -249,35 +229,37 @@ def _simulate_rk4(model: YoyoModel, x, t0, duration, dt, record_every) -> Trajec
         if switch is not None:
             rec.switch(t + h, x1, switch[0], switch[1])
         else:
-            _scan_step(model, rec, t, x, x1, k, k1n, h)
+            scan_step(model, rec.events, t, x, x1, k, k1n, h)
         t, x, k = t + h, x1, k1n
         n += 1
         if n % record_every == 0 or t >= t_end - 1e-12:
             rec.sample(t, x, ten)
         stop = _stop_reason(model, x)
-        if stop is None and rec.apexes and rec.apexes[-1].get("side") == "transition":
+        if stop is None and rec.events.last_apex_side == "transition":
             stop = ("dead", "the yo-yo came to rest in the transition (died at the bottom)")
         if stop:
             return rec.finish(*stop)
     return rec.finish("ok", "")
 
 
-def _scan_step(model, rec, t, x, x1, k0, k1, h):
-    """Bottom and apex events strictly inside one step (no switch inside it)."""
+def scan_step(model: YoyoModel, events: EventRecorder, t: float, x, x1, k0, k1, h: float) -> None:
+    """Record the bottom and apex events strictly inside one step from (t, x) to (t + h, x1)
+    (no phase switch inside it); k0, k1 are dx/dt at both ends (cubic Hermite location)."""
     tb = model.spool.theta_bottom
     if (x[0] < tb) != (x1[0] < tb):
         s = _hermite_root(x[0], x1[0], k0[0], k1[0], h, tb)
         xe = _interp_state(x, x1, k0, k1, h, s)
         _, ten = model.accelerations(t + s * h, xe)
-        rec.bottom(t + s * h, xe, ten)
+        events.bottom(t + s * h, xe[4], ten)
     if (x[4] > 0) != (x1[4] > 0) and x[4] != 0.0:
         s = _hermite_root(x[4], x1[4], k0[4], k1[4], h, 0.0)
-        rec.apex(t + s * h, _interp_state(x, x1, k0, k1, h, s))
+        xe = _interp_state(x, x1, k0, k1, h, s)
+        events.apex(t + s * h, model.centre_position(xe)[1], xe[0], model.spool.phase(xe[0]))
 
 
 def _simulate_ivp(model: YoyoModel, x, t0, duration, method, rtol, atol) -> Trajectory:
     spool = model.spool
-    rec = _Recorder(model)
+    rec = _Samples(model)
     t_end = t0 + duration
 
     def ev_bottom(t, y):
@@ -287,7 +269,7 @@ def _simulate_ivp(model: YoyoModel, x, t0, duration, method, rtol, atol) -> Traj
         return y[4]
 
     t = t0
-    _, ten = _accel(model, t, x)
+    _, ten = derivative(model, t, x)
     rec.sample(t, x, ten)
     while t < t_end - 1e-12:
         phase = spool.phase(x[0])
@@ -305,23 +287,23 @@ def _simulate_ivp(model: YoyoModel, x, t0, duration, method, rtol, atol) -> Traj
         events = [ev_lo, ev_hi, ev_apex] + ([ev_bottom] if phase == Phase.TRANSITION else [])
 
         def fun(t, y, phase=phase):
-            return _accel(model, t, y, phase)[0]
+            return derivative(model, t, y, phase)[0]
         sol = solve_ivp(fun, (t, t_end), x, method=method, rtol=rtol, atol=atol, events=events)
         if not sol.success:
-            return _finish_ivp(rec, sol, "failed", f"integrator: {sol.message}")
+            return rec.finish("failed", f"integrator: {sol.message}")
         last = sol.t.size - (1 if sol.status == 1 else 0)     # a switch is recorded after reset
         for i in range(1, last):
             y = sol.y[:, i]
-            rec.sample(sol.t[i], y, _accel(model, sol.t[i], y)[1])
+            rec.sample(sol.t[i], y, derivative(model, sol.t[i], y)[1])
         if phase == Phase.TRANSITION and sol.t_events[3].size:
             for te, ye in zip(sol.t_events[3], sol.y_events[3]):
-                rec.bottom(te, ye, _accel(model, te, ye)[1])
+                rec.events.bottom(te, ye[4], derivative(model, te, ye)[1])
         for te, ye in zip(sol.t_events[2], sol.y_events[2]):
             if te <= t:                          # starting at rest is not an apex
                 continue
             if phase == Phase.TRANSITION:
                 return rec.finish("dead", "the yo-yo came to rest in the transition (died at the bottom)")
-            rec.apex(te, ye)
+            rec.events.apex(te, model.centre_position(ye)[1], ye[0], phase)
         t, x = sol.t[-1], list(sol.y[:, -1])
         if sol.status == 1:                      # hit a boundary
             crossed_hi = sol.t_events[1].size > 0
@@ -333,9 +315,5 @@ def _simulate_ivp(model: YoyoModel, x, t0, duration, method, rtol, atol) -> Traj
             x[0] = boundary - direction * 1e-12
             x = model.switch_velocity(t, x, boundary + direction * 1e-12)
             rec.switch(t, x, before, spool.phase(x[0]))
-            rec.sample(t, x, _accel(model, t, x)[1])
+            rec.sample(t, x, derivative(model, t, x)[1])
     return rec.finish("ok", "")
-
-
-def _finish_ivp(rec, sol, status, reason):
-    return rec.finish(status, reason)

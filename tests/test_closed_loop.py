@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from yoyo.config import load_config
-from yoyo.tools.closed_loop import run_closed_loop
+from yoyo.tools.closed_loop import ClosedLoop, run_closed_loop
+from yoyo.tools.hooks import Hook
 
 
 @pytest.mark.slow
@@ -37,20 +38,17 @@ def test_closed_loop_sustains_the_full_plant():
     assert np.all(np.abs(climbs / climbs.mean() - 1.0) < 0.05)
 
 
-class _Kick:
-    """A logger that multiplies the observer's θ̇ by ``factor`` once, at time ``at`` [s]."""
+class _Kick(Hook):
+    """Multiplies the observer's θ̇ by ``factor`` once, at time ``at`` [s]."""
 
     def __init__(self, at: float, factor: float):
         self.at, self.factor, self.done = at, factor, False
 
-    def tick(self, t, plant, obs, f, u):
-        if not self.done and t >= self.at:
-            obs.x[4] *= self.factor
-            obs.prop.restart()
+    def after_step(self, loop):
+        obs = loop.robot.observer
+        if not self.done and loop.plant.time >= self.at:
+            obs.reinitialise(obs.x * np.where(np.arange(8) == 4, self.factor, 1.0))
             self.done = True
-
-    def event(self, record):
-        pass
 
 
 def test_observer_converges_from_a_20_percent_speed_error():
@@ -59,7 +57,7 @@ def test_observer_converges_from_a_20_percent_speed_error():
     (spectral radius 0.45 per event): below 0.45 x 20% at the first bottom and below 1% from
     the second on (measured: 4.1%, then <= 0.9%)."""
     cfg = load_config(overrides=["run.control=false", "plant.preset=analytic-equivalent"])
-    r = run_closed_loop(cfg, 6.0, plant="mujoco", logger=_Kick(0.3, 1.2))
+    r = ClosedLoop.from_config(cfg, "mujoco").run(6.0, hooks=[_Kick(0.3, 1.2)]).to_json()
     errs = np.abs([b["theta_dot_error"] for b in r["bottoms"]])
     assert len(errs) >= 5
     assert errs[0] < 0.45 * 0.2

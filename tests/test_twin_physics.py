@@ -5,7 +5,8 @@ import pytest
 
 from yoyo.config import ConfigError, PlantConfig, SensorConfig, load_config
 from yoyo.tools.cmd_simulate import analytic_trajectory
-from yoyo.twin.plant import Plant, PlantWarning
+from yoyo.twin.base import PlantError
+from yoyo.twin.plant import MujocoPlant
 from yoyo.twin.simulate import simulate_plant
 
 AE = ["plant.preset=analytic-equivalent"]
@@ -36,7 +37,7 @@ def test_equivalent_planar_matches_analytic_free():
 def test_static_tension_closed_form():
     # released from rest: T = m g J / (J + m R^2) (rolling without slip on radius R = r_s)
     cfg = load_config(None, AE + ["plant.swing=held", "yoyo.e=0"])
-    p = Plant.from_config(cfg, "fixed")
+    p = MujocoPlant(cfg, "fixed")
     y = cfg.yoyo
     p.step(1)
     expected = y.m * y.g * y.J / (y.J + y.m * y.r_s ** 2)
@@ -48,21 +49,21 @@ def test_energy_conserved_without_friction():
     # cycle, so the integrator's within-cycle oscillation cancels) drifts < 0.1 % of m g l
     # (the energy exchanged in each fall) over 60 s (issue 3)
     cfg = load_config(None, AE + ["plant.swing=held", "yoyo.e=0", "yoyo.c=0"])
-    p = Plant.from_config(cfg, "fixed")
+    p = MujocoPlant(cfg, "fixed")
     y = cfg.yoyo
     e_at_bottom = []
     n_b = 0
     while p.time < 60.0:
         p.step(4)
-        if len(p.bottoms) > n_b:            # a transition just ended: same point of each cycle
-            n_b = len(p.bottoms)
+        if len(p.events.bottoms) > n_b:            # a transition just ended: same point of each cycle
+            n_b = len(p.events.bottoms)
             e_at_bottom.append(p.energy())
     assert n_b > 50
     drift = max(abs(e - e_at_bottom[0]) for e in e_at_bottom)
     assert drift < 1e-3 * y.m * y.g * y.l
     # and with friction on, the energy goes down
     cfg_f = load_config(None, AE + ["plant.swing=held"])
-    q = Plant.from_config(cfg_f, "fixed")
+    q = MujocoPlant(cfg_f, "fixed")
     e0 = q.energy()
     q.step(8000)
     assert q.energy() < e0 - 1e-3
@@ -83,7 +84,7 @@ def test_elastic_string_stretches_and_goes_slack():
     # static stretch under the falling yo-yo's tension: T / k (closed form of the spring)
     cfg = load_config(None, ["plant.preset=full", "plant.twist_stiffness=0", "plant.wobble_stiffness=0",
                              "plant.string_stiffness=500", "plant.string_damping=0.05"])
-    p = Plant.from_config(cfg, "fixed")
+    p = MujocoPlant(cfg, "fixed")
     p.step(400)
     assert p.stretch() == pytest.approx(p.tension() / 500.0, rel=0.05)
     # a sudden upward kick of the yo-yo makes the string slack (stretch < 0, no tension)
@@ -94,7 +95,7 @@ def test_elastic_string_stretches_and_goes_slack():
 
 def test_contact_when_over_climbing():
     cfg = load_config(None, ["plant.preset=full"])
-    p = Plant.from_config(cfg, "fixed")
+    p = MujocoPlant(cfg, "fixed")
     p.reset(theta=1.0, theta_dot=-60.0)      # climbing fast towards the hand
     n = 0
     for _ in range(200):
@@ -107,11 +108,11 @@ def test_contact_when_over_climbing():
 def test_deterministic_bit_for_bit():
     def run():
         cfg = load_config(None, ["plant.preset=full", "sensor.noise=0.01", "run.seed=7"])
-        p = Plant.from_config(cfg, "fixed")
+        p = MujocoPlant(cfg, "fixed")
         out = []
         for _ in range(800):
             p.step(4)
-            out.append((p.theta(), p.tension(), p.sensor.update()))
+            out.append((p.theta(), p.tension(), p.read().force))
         return np.array(out)
     a, b = run(), run()
     assert np.array_equal(a, b)
@@ -120,12 +121,12 @@ def test_deterministic_bit_for_bit():
 def test_sensor_knobs():
     cfg = load_config(None, AE + ["plant.swing=held", "sensor.noise=0", "sensor.bias=0.1",
                                   "sensor.rate=250", "sensor.delay=0.004"])
-    p = Plant.from_config(cfg, "fixed")
+    p = MujocoPlant(cfg, "fixed")
     truth, meas = [], []
     for _ in range(400):
         p.step(1)
         truth.append(p.tension())
-        meas.append(p.sensor.update())
+        meas.append(p.read().force)
     meas = np.array(meas)
     # held between samples at 250 Hz: 16 steps of 0.25 ms per distinct value
     assert len(np.unique(meas[40:])) <= (400 - 40) / 16 + 2
@@ -135,9 +136,9 @@ def test_sensor_knobs():
 
 def test_warning_raises_named():
     cfg = load_config(None, AE + ["plant.swing=held"])
-    p = Plant.from_config(cfg, "fixed")
+    p = MujocoPlant(cfg, "fixed")
     p.data.qvel[0] = np.nan
-    with pytest.raises(PlantWarning, match="mjWARN_BADQ"):
+    with pytest.raises(PlantError, match="mjWARN_BADQ"):
         p.step(1)
 
 

@@ -20,11 +20,11 @@ DURATION = 5.0
 def bench_closed_loop(cfg: Config, repeat: int = 3) -> dict:
     from yoyo.observer.ilo import ImpulsiveLuenbergerObserver
     from yoyo.tools.benchmarks import best_of
-    from yoyo.tools.closed_loop import make_plant, run_closed_loop
+    from yoyo.tools.closed_loop import ClosedLoop, control_substeps, make_plant
     from yoyo.twin.bench import best_interleaved
 
     plant = make_plant(cfg, "mujoco")
-    n_sub = max(1, int(round((1.0 / cfg.run.control_rate) / plant.timestep)))
+    n_sub = control_substeps(1.0 / cfg.run.control_rate, plant.timestep)
     n_ticks = int(round(DURATION * cfg.run.control_rate))
 
     def plant_loop():
@@ -32,10 +32,10 @@ def bench_closed_loop(cfg: Config, repeat: int = 3) -> dict:
         for _ in range(n_ticks):
             plant.set_hand_force(0.0)
             plant.step(n_sub)
-            plant.sensor.update()
+            plant.read()
 
     def closed_loop():
-        run_closed_loop(cfg, DURATION, plant="mujoco")
+        ClosedLoop.from_config(cfg, "mujoco").run(DURATION)
 
     t_plant, t_loop = best_interleaved(plant_loop, closed_loop, max(repeat, 5))
 

@@ -13,7 +13,10 @@ def add_arguments(p) -> None:
                    help="simulated time [s] (default 30)")
     p.add_argument("--plant", choices=("mujoco", "analytic"), default="mujoco",
                    help="the real plant (default mujoco; analytic = the model itself, for checks)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--progress", dest="progress", action="store_true", default=None,
+                   help="show a progress bar even when stderr is not a terminal")
+    p.add_argument("--no-progress", dest="progress", action="store_false",
+                   help="no progress bar (default: shown when stderr is a terminal)")
     from yoyo.tools.rerun_cli import add_arguments as add_rerun_arguments
 
     add_rerun_arguments(p)
@@ -40,8 +43,7 @@ def run(args, cfg: Config) -> dict:
     from yoyo.tools.rerun_cli import finish_run, start_run
 
     logger = start_run(args, cfg, "run")
-    res = run_closed_loop(cfg, args.duration, plant=args.plant,
-                          progress=not args.no_progress and args.duration >= 20, logger=logger)
+    res = run_closed_loop(cfg, args.duration, plant=args.plant, progress=args.progress, logger=logger)
     print_summary(res)
     finish_run(logger, res)
     res["exit_code"] = 0 if res["status"] == "ok" else 1

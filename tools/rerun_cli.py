@@ -64,6 +64,9 @@ def start_run(args, cfg, command: str = "run"):
     if getattr(args, "no_rerun", False):
         return None
     _check_path(args)
+    if getattr(args, "render", False) and "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+        # MuJoCo picks its OpenGL backend when it is first imported: offscreen EGL, before that
+        os.environ["MUJOCO_GL"] = "egl"
     from yoyo.tools.rerun_log import RunLogger, open_recording
 
     rec, path = open_recording(args, command)

@@ -43,6 +43,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from yoyo.tools.hooks import Hook
+
 __all__ = ["APP_ID", "TIMELINE", "RunLogger", "open_recording", "close_recording", "log_trajectory",
            "log_plant_samples", "log_bottoms", "log_static_side", "planar_centre", "blueprint",
            "read_recording", "scalar_series", "bench_rerun_logging"]
@@ -178,12 +180,11 @@ def _quat_y(angle):
 
 
 def _disc_geometry(plant) -> tuple[float, float, float]:
-    m = getattr(plant, "model", None)
-    try:
-        g = m.geom("disc_left")
-        return float(g.size[0]), float(g.size[1]), abs(float(g.pos[1]))
-    except (AttributeError, KeyError, TypeError):
+    """(radius, half width, offset) of the discs [m]: the MuJoCo plant's own, else the defaults."""
+    if plant.name != "mujoco":
         return DISC_RADIUS, DISC_HALF_WIDTH, DISC_OFFSET
+    g = plant.model.geom("disc_left")
+    return float(g.size[0]), float(g.size[1]), abs(float(g.pos[1]))
 
 
 # -- static part -----------------------------------------------------------------------------------
@@ -355,8 +356,9 @@ def log_trajectory(rec, name: str, model, t, x, tension=None, every_3d: int = 1,
 
 # -- the closed-loop logger ------------------------------------------------------------------------
 
-class RunLogger:
-    """Rerun recorder for :func:`yoyo.tools.closed_loop.run_closed_loop` (``logger=``).
+class RunLogger(Hook):
+    """Rerun recorder of the closed loop: a :class:`~yoyo.tools.hooks.Hook` of
+    :class:`~yoyo.tools.closed_loop.ClosedLoop` (``after_step`` buffers, ``event`` logs a bottom).
 
     Parameters
     ----------
@@ -394,7 +396,6 @@ class RunLogger:
         self._flat: list[float] = []           # rows of the current batch, flattened
         self._nrow = 0
         self._pose: list[tuple] = []      # real 3D pose rows (every every_3d-th tick)
-        self._pose_t: list[float] = []
         self._pose_i: list[int] = []      # index of the tick row of each pose row
         self._n = 0
         self._started = False
@@ -407,61 +408,57 @@ class RunLogger:
 
     # -- first tick: what the plant offers --------------------------------------------------------
 
-    def _start(self, plant, observer) -> None:
+    def start(self, loop) -> None:
+        """Static geometry and styling, from what the plant offers."""
+        plant, observer = loop.plant, loop.robot.observer
         self._obs = observer
         self._model = observer.model
-        self._mujoco = hasattr(plant, "string_points") and hasattr(plant, "disc_quat")
-        self._effects = [getattr(plant, n) for n in _EFFECTS if hasattr(plant, n)] if self._mujoco else []
-        self._effect_names = [n for n in _EFFECTS if hasattr(plant, n)] if self._mujoco else []
-        if self._mujoco:
-            self._pose_getters = (plant.string_points, plant.disc_quat)
-        self._plant_model = getattr(plant, "model", None) if not self._mujoco else None
+        self._mujoco = plant.name == "mujoco"
+        self._effect_names = list(plant.effects())
+        self._plant = plant
         if self.render and self._mujoco:
             self._camera = PlantCamera(plant)
         rec = self.rec
         _log_static_body(rec, "real", REAL_COLOR, _disc_geometry(plant))
         _log_static_body(rec, "virtual", VIRTUAL_COLOR)
-        _log_static_plots(rec, True, True, bool(self._effects))
+        _log_static_plots(rec, True, True, bool(self._effect_names))
         # on the timeline, not static: static data of an entity shadows all its temporal data in
         # the viewer, which hid every event line behind this one
         rec.set_time(TIMELINE, duration=0.0)
-        rec.log("events", rr.TextLog(f"closed loop on the {'mujoco' if self._mujoco else 'analytic'} "
-                                     "plant; entities real/, virtual/, plots/", level="INFO"))
+        rec.log("events", rr.TextLog(f"closed loop on the {plant.name} plant; entities real/, "
+                                     "virtual/, plots/", level="INFO"))
         self._started = True
 
-    # -- the two hooks ------------------------------------------------------------------------------
+    # -- the hooks ----------------------------------------------------------------------------------
 
-    def tick(self, t: float, plant, observer, f_meas: float, u: float) -> None:
+    def after_step(self, loop) -> None:
         """One control tick: buffer the state (no Rerun call here)."""
-        if not self._started:
-            self._start(plant, observer)
         if self._n % self.every_series:
             self._n += 1
             return
+        plant, observer = loop.plant, self._obs
+        t = plant.time
         # one flat list of floats, turned into an array at flush time (cheaper per tick than
         # numpy row assignments or tuples of numpy scalars)
         flat = self._flat
         flat.extend((t, plant.theta(), plant.theta_dot(), plant.phase(), plant.tension(),
                      plant.hand_position()))
         flat.extend(plant.centre().tolist())
-        flat.append(f_meas)
-        flat.append(u)
+        flat.append(loop.reading.force)
+        flat.append(loop.robot.command)
         flat.extend(observer.x.tolist())
         self._nrow += 1
         if self._n % self.every_3d == 0:
             if self._camera is not None:
                 self._camera.log(self.rec, t, plant)
-            if self._mujoco:
-                (top, end), q = self._pose_getters[0](), self._pose_getters[1]()
-                self._pose.append((*top, *end, *q, *[g() for g in self._effects]))
-            else:
-                self._pose.append(tuple(plant.x))
+            top, end = plant.string_points()
+            self._pose.append((*top, *end, *plant.disc_quat(), *plant.effects().values()))
             self._pose_i.append(self._nrow - 1)
         self._n += 1
         if self._nrow >= self.flush_rows:
             self.flush()
 
-    def event(self, record: dict) -> None:
+    def event(self, loop, record: dict) -> None:
         """A bottom event as the loop handled it: the markers and the text (and, when a viewer
         watches live, a flush of the buffered series first, so the plots keep up)."""
         if self.live:
@@ -535,14 +532,8 @@ class RunLogger:
         centre_v = np.column_stack([cx[pose_i] + vp[:, 2], z, cy[pose_i] + vp[:, 3]])
         _send_pose(rec, "virtual", tp, hand_v, end_v, centre_v, _quat_y(vp[:, 0] - ths))
         centre_r = a[pose_i][:, [_CX, _CY, _CZ]]
-        if self._mujoco:
-            hand_r, end_r = pose[:, 0:3], pose[:, 3:6]
-            quat_r = pose[:, [7, 8, 9, 6]]                  # MuJoCo (w, x, y, z) -> (x, y, z, w)
-        else:                                           # the analytic plant: its own kinematics
-            pcx, pcy, pL = planar_centre(self._plant_model.spool, pose[:, 0], pose[:, 1])
-            hand_r = np.column_stack([pose[:, 2], z, pose[:, 3]])
-            end_r = hand_r + np.column_stack([pL * np.sin(pose[:, 1]), z, -pL * np.cos(pose[:, 1])])
-            quat_r = _quat_y(pose[:, 0] - pose[:, 1])
+        hand_r, end_r = pose[:, 0:3], pose[:, 3:6]
+        quat_r = pose[:, [7, 8, 9, 6]]                      # (w, x, y, z) -> Rerun's (x, y, z, w)
         _send_pose(rec, "real", tp, hand_r, end_r, centre_r, quat_r)
 
     def close(self, result: dict | None = None) -> None:

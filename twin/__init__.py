@@ -1,10 +1,6 @@
-"""The MuJoCo plant (``yoyo.twin``): model building, the Plant, simulation, benchmarks.
+"""The plants (``yoyo.twin``): the :class:`~yoyo.twin.base.Plant` protocol, the MuJoCo plant and
+the analytic one, the force sensor, open-loop simulation and benchmarks.
 
-MuJoCo picks its OpenGL backend when it is imported; on a machine without a display (no
-``DISPLAY``) and no choice made, offscreen EGL is selected here so that rendering works.
+Importing this package imports nothing heavy: :mod:`yoyo.twin.plant` (MuJoCo) only when a
+MuJoCo plant is built, so the analytic plant runs without MuJoCo.
 """
-
-import os as _os
-
-if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
-    _os.environ["MUJOCO_GL"] = "egl"

@@ -1,6 +1,6 @@
 """Plant speed, measured side by side in one process (DESIGN §7): ``bench_plant(cfg)``.
 
-``twin_vs_bare_mj_step`` is the speed of the twin's closed-loop-shaped loop (``Plant.step`` at
+``twin_vs_bare_mj_step`` is the speed of the twin's closed-loop-shaped loop (``MujocoPlant.step`` at
 the 1 kHz control tick, phase switching, event recording and one sensor read per tick) relative
 to a bare Python loop of ``mujoco.mj_step(m, d)`` on the same compiled model for the same
 simulated time (bare_time / twin_time; 1 means no overhead). The bare loop does not switch
@@ -15,7 +15,7 @@ import time
 import mujoco
 
 from yoyo.config import Config
-from yoyo.twin.plant import Plant
+from yoyo.twin.plant import MujocoPlant
 
 __all__ = ["bench_plant", "best_interleaved"]
 
@@ -43,7 +43,7 @@ def bench_plant(cfg: Config, repeat: int = 3, duration: float = 5.0) -> dict:
     ratios, costs = {}, {}
     for preset in ("full", "analytic-equivalent"):
         c = cfg.with_overrides({"plant.preset": preset})
-        plant = Plant.from_config(c, "fixed")
+        plant = MujocoPlant(c, "fixed")
         n_tick = max(1, int(round(1e-3 / plant.timestep)))
         n_ticks = int(round(duration / (n_tick * plant.timestep)))
 
@@ -51,7 +51,7 @@ def bench_plant(cfg: Config, repeat: int = 3, duration: float = 5.0) -> dict:
             plant.reset()
             for _ in range(n_ticks):
                 plant.step(n_tick)
-                plant.sensor.update()
+                plant.read()
 
         m = plant.model
         d = mujoco.MjData(m)

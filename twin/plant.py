@@ -1,10 +1,9 @@
 r"""The MuJoCo yo-yo plant: a thin Physics-like wrapper (in the spirit of dm_control).
 
-:class:`Plant` builds the model from a config (:mod:`yoyo.twin.model`), resets to the fully
+:class:`MujocoPlant` builds the model from a config (:mod:`yoyo.twin.model`), resets to the fully
 wound rest state, steps, switches the spool's phase equalities at run time and reads the state
-by name, in the analytic model's conventions (:mod:`yoyo.observer.model`): θ is the unwinding
-(spin) angle relative to the string, θ_b the fully unwound angle; phase 0 right (θ < θ_b),
-1 transition (θ_b <= θ < θ_b + π), 2 left; the bottom is θ = θ_b + π/2.
+by name, in the analytic model's conventions (:mod:`yoyo.twin.base`). It satisfies the
+:class:`~yoyo.twin.base.Plant` protocol.
 
 In the chain θ = ψ + φ (spin hinge + pivot hinge). A phase switch sets ``eq_active`` and remaps
 the chain's joint positions and velocities onto the new phase's constraint manifold with θ and
@@ -16,7 +15,10 @@ Stepping is event driven: between events (phase boundaries, the bottom, θ̇ = 0
 advances several steps per call of ``mj_step(m, d, nstep)``, and steps singly only when θ is
 within reach of an event angle, so the per-step Python cost stays small.
 
-MuJoCo warnings (``data.warning``) raise :class:`PlantWarning` naming the warning.
+After every :meth:`MujocoPlant.step` the MuJoCo warning counters (``data.warning``) are compared
+with their state before it, as dm_control's ``check_invalid_state()`` does; a new warning raises
+:class:`~yoyo.twin.base.PlantError` naming it. Building the first plant routes MuJoCo's warning
+text into that error (``mujoco.set_mju_user_warning``) instead of stdout and ``MUJOCO_LOG.TXT``.
 """
 
 from __future__ import annotations
@@ -27,130 +29,33 @@ import mujoco
 import numpy as np
 
 from yoyo.config import Config
+from yoyo.observer.events import EventRecorder
+from yoyo.observer.model import Phase, Spool
+from yoyo.twin.base import PlantError, Reading
 from yoyo.twin.model import PHASE_EQUALITIES, build_model
+from yoyo.twin.sensor import ForceSensor
 
-__all__ = ["Plant", "PlantWarning", "Sensor"]
+__all__ = ["MujocoPlant", "PlantError"]
 
 _WARNING_NAMES = {int(getattr(mujoco.mjtWarning, n)): n for n in dir(mujoco.mjtWarning)
                   if n.startswith("mjWARN_")}
-_last_warning_text: list[str] = []
+_warning_text: list[str] = []
+_handler_installed = False
 
 
-def _warning_handler(msg: str) -> None:
-    """Keep MuJoCo's warning text (instead of printing it) for :class:`PlantWarning`."""
-    _last_warning_text.append(str(msg).strip())
-    del _last_warning_text[:-5]
+def _keep_warning_text(msg: str) -> None:
+    _warning_text.append(str(msg).strip())
+    del _warning_text[:-5]
 
 
-mujoco.set_mju_user_warning(_warning_handler)
+def _route_warnings() -> None:
+    global _handler_installed
+    if not _handler_installed:
+        mujoco.set_mju_user_warning(_keep_warning_text)
+        _handler_installed = True
 
 
-class PlantWarning(RuntimeError):
-    """MuJoCo raised a warning while stepping the plant (names the warning)."""
-
-
-class SignalPath:
-    """The deterministic part of the force sensor: sampling at ``sensor.rate`` (zero-order hold),
-    a first-order low-pass (``sensor.lowpass`` Hz; 0: off) and a transport delay
-    (``sensor.delay`` s; the output is 0 until the delay has filled). The robot knows this part,
-    so the closed loop also runs its predicted tension through one (``tools/closed_loop.py``).
-    """
-
-    def __init__(self, sensor_cfg):
-        self.period = 1.0 / sensor_cfg.rate
-        self.lowpass = sensor_cfg.lowpass
-        self.delay_samples = int(round(sensor_cfg.delay * sensor_cfg.rate))
-        self._a = 1.0 - math.exp(-2.0 * math.pi * self.lowpass * self.period) if self.lowpass else 1.0
-        self.reset()
-
-    def reset(self) -> None:
-        self._next = 0.0
-        self._buffer: list[float] = []
-        self._filtered: float | None = None
-        self.output = 0.0
-
-    def due(self, t: float) -> bool:
-        """Whether a sample is due at time t (and, if so, schedule the next one)."""
-        if t + 1e-12 < self._next:
-            return False
-        self._next = (math.floor(t / self.period + 1e-9) + 1) * self.period
-        return True
-
-    def push(self, raw: float) -> float:
-        """Take one sample: low-pass, delay; returns (and holds) the output."""
-        if self.lowpass > 0.0:
-            if self._filtered is None:
-                self._filtered = raw
-            self._filtered += self._a * (raw - self._filtered)
-            raw = self._filtered
-        if self.delay_samples:
-            buf = self._buffer
-            buf.append(raw)
-            if len(buf) > self.delay_samples + 1:
-                del buf[0]
-            raw = buf[0] if len(buf) > self.delay_samples else 0.0
-        self.output = raw
-        return raw
-
-    def update(self, t: float, value: float) -> float:
-        """Sample ``value`` if a sample is due at t; return the held output."""
-        if self.due(t):
-            self.push(value)
-        return self.output
-
-
-class Sensor:
-    """The force sensor at the hand: a real MuJoCo force sensor plus the ``sensor.*`` knobs.
-
-    The true string tension (component of the sensor's force along the string) goes through the
-    :class:`SignalPath` (sampling at ``rate`` Hz with zero-order hold, ``delay`` s, first-order
-    low-pass at ``lowpass`` Hz), then gets a bias of ``bias`` N and white noise of standard
-    deviation ``noise`` N from a seeded :class:`numpy.random.Generator`.
-    """
-
-    def __init__(self, plant: Plant, cfg: Config, seed: int | None = None):
-        s = cfg.sensor
-        self.plant = plant
-        self.path = SignalPath(s)
-        self.period = self.path.period
-        self.noise = s.noise
-        self.bias = s.bias
-        self._seed = s.seed if s.seed is not None else (cfg.run.seed if seed is None else seed)
-        self.reset()
-
-    def reset(self) -> None:
-        self.rng = np.random.default_rng(self._seed)
-        self._noise_block: list[float] = []      # drawn 4096 at a time (same numbers, less overhead)
-        self._noise_i = 0
-        self.path.reset()
-        self._value = 0.0
-        self.t_sample = -math.inf
-
-    def update(self) -> float:
-        """Take a sample if one is due at the plant's current time; return the held output [N]."""
-        t = self.plant.time
-        if not self.path.due(t):
-            return self._value
-        delayed = self.path.push(self.plant.tension())
-        if self.noise > 0.0:
-            if self._noise_i >= len(self._noise_block):
-                self._noise_block = self.rng.normal(0.0, self.noise, 4096).tolist()
-                self._noise_i = 0
-            noise = self._noise_block[self._noise_i]
-            self._noise_i += 1
-        else:
-            noise = 0.0
-        self._value = delayed + self.bias + noise
-        self.t_sample = t
-        return self._value
-
-    @property
-    def value(self) -> float:
-        """The last output sample [N]."""
-        return self._value
-
-
-class Plant:
+class MujocoPlant:
     """The MuJoCo yo-yo.
 
     Parameters
@@ -162,9 +67,13 @@ class Plant:
         ``force`` puts it on a vertical slide of mass m_t with the holding servo.
     """
 
+    name = "mujoco"
+
     def __init__(self, cfg: Config, hand_mode: str | None = None):
+        _route_warnings()
         self.cfg = cfg
-        self.model, self.effects = build_model(cfg, hand_mode)
+        self.model, self.enabled = build_model(cfg, hand_mode)
+        self.spool = Spool.from_params(cfg.yoyo)
         self.data = mujoco.MjData(self.model)
         m = self.model
         y = cfg.yoyo
@@ -183,8 +92,8 @@ class Plant:
         self._v_twist = jv.get("twist")
         self._eq_ids = [[m.equality(n).id for n in names] for names in PHASE_EQUALITIES]
         self._u_fric = m.actuator("spin_friction").id
-        self._u_servo = m.actuator("hand_servo").id if self.effects.hand_free else None
-        self._u_force = m.actuator("hand_force").id if self.effects.hand_free else None
+        self._u_servo = m.actuator("hand_servo").id if self.enabled.hand_free else None
+        self._u_force = m.actuator("hand_force").id if self.enabled.hand_free else None
         self._ff = (y.m + y.m_t) * y.g if cfg.hand.feedforward else 0.0
         self._s_force = m.sensor_adr[m.sensor("string_force").id]
         self._s_len = m.sensor_adr[m.sensor("string_length").id]
@@ -193,7 +102,7 @@ class Plant:
         self._site_centre = m.site("yoyo_centre").id
         self._body_yoyo = m.body("yoyo").id
         self._dt = m.opt.timestep
-        self._twist_coupling = cfg.plant.twist_coupling if self.effects.twist else 0.0
+        self._twist_coupling = cfg.plant.twist_coupling if self.enabled.twist else 0.0
         self._e = y.e
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         self._sensordata = self.data.sensordata
@@ -201,56 +110,41 @@ class Plant:
         self._warning_number = self.data.warning.number      # a view: updated in place
         self._no_warning = bytes(self._warning_number.nbytes)
         self.hand_force_command = 0.0
-        self.sensor = Sensor(self, cfg)
+        self.sensor = ForceSensor(cfg)
         self.reset()
-
-    @classmethod
-    def from_config(cls, cfg: Config, hand_mode: str | None = None) -> Plant:
-        """Build the plant for ``cfg`` (see the class parameters)."""
-        return cls(cfg, hand_mode)
 
     # -- state ----------------------------------------------------------------------------------
 
-    def reset(self, theta_dot: float = 0.0, theta: float = 0.0) -> None:
-        """Fully wound (θ = 0) at rest with the string vertical (optionally spinning at θ̇)."""
+    def reset(self, theta: float = 0.0, theta_dot: float = 0.0) -> None:
+        """At unwinding angle θ [rad] (default fully wound) with the string vertical, spinning
+        at θ̇ [rad/s] (default at rest); the events, the sensor and the warnings start again."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         self._phase = -1
         self._set_theta(theta, theta_dot)
-        if self.effects.wobble and self.cfg.plant.preset == "full":
+        if self.enabled.wobble and self.cfg.plant.preset == "full":
             d.qpos[self._qadr["tilt"]] = self.cfg.plant.initial_tilt
-        if self.effects.hand_free:
+        if self.enabled.hand_free:
             d.ctrl[self._u_servo] = self.cfg.hand.y0 - self.cfg.hand.y0   # joint is relative to y0
         self.set_hand_force(0.0)
         self._update_friction()
         mujoco.mj_forward(m, d)
         self.sensor.reset()
-        self._bottoms: list[dict] = []
-        self._apexes: list[dict] = []
-        self._switches: list[dict] = []
-        self._peak = -math.inf
-        self._y_exit: float | None = None
-        self._warned = 0
+        self.events = EventRecorder()
 
     def _set_theta(self, theta: float, theta_dot: float) -> None:
         """Put the chain on the constraint manifold of θ's phase with θ̇ (other joints kept)."""
         q, v = self._qpos, self._qvel
-        tb, k = self.theta_b, self._k
-        y = self.cfg.yoyo
-        ph = 0 if theta < tb else (1 if theta < tb + math.pi else 2)
-        if ph == 0:
-            psi, phi = theta, 0.0
-            L, rho = y.r_s * theta - 0.5 * k * theta * theta, y.r_s - k * theta
-            dpsi, dphi, dL, drho = theta_dot, 0.0, rho * theta_dot, -k * theta_dot
-        elif ph == 1:
-            psi, phi, L, rho = tb, theta - tb, y.l, y.r
-            dpsi, dphi, dL, drho = 0.0, theta_dot, 0.0, 0.0
+        tb = self.theta_b
+        ph = self.spool.phase(theta)
+        L, rho, dL, drho, _ = self.spool.length_radius(theta, ph)
+        dL, drho = dL * theta_dot, drho * theta_dot
+        if ph == Phase.RIGHT:
+            psi, phi, dpsi, dphi = theta, 0.0, theta_dot, 0.0
+        elif ph == Phase.TRANSITION:
+            psi, phi, dpsi, dphi = tb, theta - tb, 0.0, theta_dot
         else:
-            tl = theta - tb - math.pi
-            psi, phi = theta - math.pi, math.pi
-            rho = y.r + k * tl
-            L = y.l - (y.r * tl + 0.5 * k * tl * tl)
-            dpsi, dphi, dL, drho = theta_dot, 0.0, -rho * theta_dot, k * theta_dot
+            psi, phi, dpsi, dphi = theta - math.pi, math.pi, theta_dot, 0.0
         q[self._q_spin], q[self._q_pivot], q[self._q_len], q[self._q_lever] = psi, phi, L, rho
         v[self._v_spin], v[self._v_pivot], v[self._v_len], v[self._v_lever] = dpsi, dphi, dL, drho
         if ph != self._phase:
@@ -297,6 +191,7 @@ class Plant:
         twist = self._twist_coupling * self._e if self._twist_coupling else 0.0
         qfrc = self.data.qfrc_applied
         v_twist = self._v_twist if twist else 0
+        events = self.events
         remaining = n
         while remaining > 0:
             th0 = q.item(qs) + q.item(qp)          # .item(): Python floats, cheaper arithmetic
@@ -324,9 +219,7 @@ class Plant:
             th1 = q.item(qs) + q.item(qp)
             thd1 = v.item(vs) + v.item(vp)
             if self._phase == 1:
-                ten = self.tension()
-                if ten > self._peak:
-                    self._peak = ten
+                events.transition_tension(self.tension())
             lo, hi = (th0, th1) if th0 < th1 else (th1, th0)
             if lo < ev[2] and hi >= ev[0]:      # near or in the transition: check each event angle
                 self._events_between(th0, th1, thd0, thd1, k)
@@ -339,45 +232,31 @@ class Plant:
             self._raise_warning(w)
 
     def _events_between(self, th0, th1, thd0, thd1, k) -> None:
+        """The bottom and phase switches crossed by the last ``k`` steps (θ0 -> θ1)."""
         d = self.data
         ev = self._events
         t1 = d.time
         dt = self._dt * k
-        up = th1 > th0
-        # bottom
         if (th0 < ev[1]) != (th1 < ev[1]):
             s = (ev[1] - th0) / (th1 - th0)
-            self._pending_bottom = {"t": t1 - dt * (1.0 - s), "theta_dot": thd0 + s * (thd1 - thd0),
-                                    "tension": self.tension()}
-        # phase boundaries
-        ph = 0 if th1 < ev[0] else (1 if th1 < ev[2] else 2)
+            self.events.bottom(t1 - dt * (1.0 - s), thd0 + s * (thd1 - thd0), self.tension())
+        ph = self.spool.phase(th1)
         if ph != self._phase:
             before = self._phase
-            f = self._f_enter if ph == 1 else 1.0 / self._f_enter
+            f = self._f_enter if ph == Phase.TRANSITION else 1.0 / self._f_enter
             self._set_theta(th1, thd1 * f)
-            ts = t1 - dt * (1.0 - ((ev[0] if (before == 0 or ph == 0) else ev[2]) - th0) / (th1 - th0))
-            self._switches.append({"t": ts, "from": before, "to": ph})
-            if before == 1:
-                pending = getattr(self, "_pending_bottom", None)
-                if pending is not None:
-                    pending["peak_tension"] = max(self._peak, pending["tension"])
-                    self._bottoms.append(pending)
-                    self._pending_bottom = None
-                self._y_exit = float(d.site_xpos[self._site_centre, 2])
-            if ph == 1:
-                self._peak = -math.inf
-            del up
+            edge = ev[0] if Phase.RIGHT in (before, ph) else ev[2]
+            ts = t1 - dt * (1.0 - (edge - th0) / (th1 - th0))
+            self.events.switch(ts, before, ph, float(d.site_xpos[self._site_centre, 2]))
 
     def _apex(self, t: float) -> None:
         y = float(self.data.site_xpos[self._site_centre, 2])
-        climb = y - self._y_exit if self._y_exit is not None else None
-        side = ("right", "transition", "left")[self._phase]
-        self._apexes.append({"t": t, "y": y, "climb": climb, "theta": self.theta(), "side": side})
+        self.events.apex(t, y, self.theta(), self._phase)
 
     def _raise_warning(self, w) -> None:
         names = [_WARNING_NAMES.get(i, str(i)) for i in np.flatnonzero(w)]
-        text = _last_warning_text[-1] if _last_warning_text else ""
-        raise PlantWarning(f"MuJoCo warning {', '.join(names)} at t = {self.time:.6f} s: {text}")
+        text = _warning_text[-1] if _warning_text else ""
+        raise PlantError(f"MuJoCo warning {', '.join(names)} at t = {self.time:.6f} s: {text}")
 
     # -- read accessors (analytic model conventions, SI units) ---------------------------------
 
@@ -389,8 +268,8 @@ class Plant:
         """Spin rate θ̇ [rad/s]."""
         return float(self._qvel[self._v_spin] + self._qvel[self._v_pivot])
 
-    def phase(self) -> int:
-        """0 right, 1 transition, 2 left."""
+    def phase(self) -> Phase:
+        """The phase whose equalities are active."""
         return self._phase
 
     def unwound_length(self) -> float:
@@ -414,13 +293,13 @@ class Plant:
 
     def hand_position(self) -> float:
         """Hand height y_t [m]."""
-        if self.effects.hand_free:
+        if self.enabled.hand_free:
             return float(self.cfg.hand.y0 + self._qpos[self._qadr["hand_y"]])
         return float(self.cfg.hand.y0)
 
     def hand_velocity(self) -> float:
         """Hand vertical velocity [m/s]."""
-        return float(self._qvel[self._vadr["hand_y"]]) if self.effects.hand_free else 0.0
+        return float(self._qvel[self._vadr["hand_y"]]) if self.enabled.hand_free else 0.0
 
     def centre(self) -> np.ndarray:
         """Yo-yo centre (on the spin axis) in the world, (x, y_side, z_up) [m]."""
@@ -463,14 +342,13 @@ class Plant:
         """Total mechanical energy from MuJoCo's ``<flag energy>`` (potential + kinetic) [J]."""
         return float(self.data.energy[0] + self.data.energy[1])
 
-    @property
-    def bottoms(self) -> list[dict]:
-        return self._bottoms
+    def read(self) -> Reading:
+        """The robot's view: the force sensor's output [N] and the hand encoder [m]."""
+        t = self.data.time
+        return Reading(t, self.sensor.update(t, self.tension), self.hand_position())
 
-    @property
-    def apexes(self) -> list[dict]:
-        return self._apexes
-
-    @property
-    def switches(self) -> list[dict]:
-        return self._switches
+    def effects(self) -> dict[str, float]:
+        """The effects the analytic model lacks, now (0 where an effect is switched off)."""
+        return {"twist_angle": self.joint("twist"), "tilt_angle": self.joint("tilt"),
+                "stretch": self.joint("stretch"), "swing_angle": self.joint("swing"),
+                "contact_count": float(self.data.ncon)}

@@ -13,7 +13,8 @@ from dataclasses import asdict
 import numpy as np
 
 from yoyo.config import Config
-from yoyo.twin.plant import Plant, PlantWarning
+from yoyo.twin.base import PlantError
+from yoyo.twin.plant import MujocoPlant
 
 __all__ = ["simulate_plant", "run_plant"]
 
@@ -24,9 +25,9 @@ CSV_COLUMNS = ("t", "theta", "theta_dot", "phase", "L", "tension", "x", "y", "z"
                "twist", "tilt", "stretch", "ncon", "energy")
 
 
-def run_plant(cfg: Config, duration: float, hand_mode: str = "fixed") -> tuple[Plant, dict]:
+def run_plant(cfg: Config, duration: float, hand_mode: str = "fixed") -> tuple[MujocoPlant, dict]:
     """Run the plant open loop; return it and the recorded samples (numpy arrays, SI)."""
-    plant = Plant.from_config(cfg, hand_mode)
+    plant = MujocoPlant(cfg, hand_mode)
     n_sub = max(1, int(round(RECORD_DT / plant.timestep)))
     n_rec = int(math.ceil(duration / (n_sub * plant.timestep) - 1e-9))
     rows = np.empty((n_rec + 1, len(CSV_COLUMNS)))
@@ -40,10 +41,10 @@ def run_plant(cfg: Config, duration: float, hand_mode: str = "fixed") -> tuple[P
 
     record(0)
     i = 0
-    th_end = cfg.yoyo.theta_b + math.pi + _theta_l_end(cfg)
+    th_end = plant.spool.theta_end
     # with hand contact the discs hit the pad before the string is wound past 0: only a yo-yo
     # that went well through (contact off) counts as rewound
-    margin = 0.5 if plant.effects.contact else 0.0
+    margin = 0.5 if plant.enabled.contact else 0.0
     try:
         for i in range(1, n_rec + 1):
             plant.step(n_sub)
@@ -53,20 +54,12 @@ def run_plant(cfg: Config, duration: float, hand_mode: str = "fixed") -> tuple[P
                                                                  and plant.theta_dot() >= 0.0):
                 status, reason = "rewound", "the string wound up fully: the yo-yo reached the hand"
                 break
-    except PlantWarning as exc:
+    except PlantError as exc:
         status, reason = "warning", str(exc)
         i -= 1
     rows = rows[: i + 1]
     return plant, {"status": status, "reason": reason,
                    "samples": {k: rows[:, j] for j, k in enumerate(CSV_COLUMNS)}}
-
-
-def _theta_l_end(cfg: Config) -> float:
-    y = cfg.yoyo
-    k = y.l_w / (4.0 * math.pi)
-    if k == 0.0:
-        return y.l / y.r
-    return (-y.r + math.sqrt(y.r ** 2 + 4.0 * k * y.l)) / (2.0 * k)
 
 
 def _intervals(t: np.ndarray, mask: np.ndarray) -> list[list[float]]:
@@ -83,13 +76,13 @@ def _intervals(t: np.ndarray, mask: np.ndarray) -> list[list[float]]:
     return out
 
 
-def effects_summary(plant: Plant, s: dict) -> dict:
+def effects_summary(plant: MujocoPlant, s: dict) -> dict:
     """The effects the analytic model lacks, from the recorded samples."""
     t = s["t"]
-    slack = s["stretch"] < 0.0 if plant.effects.elastic else np.zeros_like(t, dtype=bool)
+    slack = s["stretch"] < 0.0 if plant.enabled.elastic else np.zeros_like(t, dtype=bool)
     ten = s["tension"]
     return {
-        "enabled": asdict(plant.effects),
+        "enabled": asdict(plant.enabled),
         "twist_angle_max": float(np.max(np.abs(s["twist"]))) if t.size else 0.0,
         "tilt_angle_max": float(np.max(np.abs(s["tilt"]))) if t.size else 0.0,
         "swing_angle_max": float(np.max(np.abs(s["swing"]))) if t.size else 0.0,
@@ -106,6 +99,7 @@ def effects_summary(plant: Plant, s: dict) -> dict:
 def simulate_plant(cfg: Config, duration: float, csv_path=None) -> dict:
     """Open-loop run of the MuJoCo plant (hand clamped at hand.y0) in the DESIGN §5 JSON contract."""
     plant, rec = run_plant(cfg, duration)
+    plant.events.finish()
     s = rec["samples"]
     result = {
         "plant": "mujoco",
@@ -113,10 +107,10 @@ def simulate_plant(cfg: Config, duration: float, csv_path=None) -> dict:
         "status": rec["status"],
         "reason": rec["reason"],
         "bottoms": [{"t": b["t"], "peak_tension": b["peak_tension"], "tension": b["tension"],
-                     "theta_dot": b["theta_dot"]} for b in plant.bottoms],
+                     "theta_dot": b["theta_dot"]} for b in plant.events.bottoms],
         "apexes": [{"t": a["t"], "climb": a["climb"], "y": a["y"], "side": a["side"]}
-                   for a in plant.apexes],
-        "switches": plant.switches,
+                   for a in plant.events.apexes],
+        "switches": plant.events.switches,
         "effects": effects_summary(plant, s),
         "energy": {"initial": float(s["energy"][0]), "final": float(s["energy"][-1])},
         "config": {"plant": asdict(cfg.plant), "yoyo": asdict(cfg.yoyo)},

@@ -33,6 +33,7 @@ __all__ = [
     "DetectorConfig",
     "ControlConfig",
     "RunConfig",
+    "FaultsConfig",
     "Config",
     "load_config",
     "default_config_path",
@@ -368,6 +369,52 @@ class RunConfig:
                            "false: no pull (an observer-only run: the yo-yo decays open loop)")
     throw_speed: float = _check(_range(0.0, 200.0), 0.0,
                                 "spin rate at release from the fully wound state [rad/s]")
+    max_silence: float = _check(_range(0.1, 1e6), 3.0,
+                                "the trick counts as lost when no bottom was accepted for this "
+                                "long (and the run is older than this) [s]")
+
+
+def _times(key: str, value: Any) -> tuple:
+    times = _number_list(0)(key, value)
+    if any(v < 0.0 for v in times) or list(times) != sorted(times):
+        raise ConfigError(f"{key}: expected increasing times >= 0 [s], got {list(times)}")
+    return times
+
+
+@dataclass(frozen=True)
+class FaultsConfig:
+    """Faults between the plant and the robot (on what it reads) and between the robot and the
+    plant (on its command); all off by default, seeded from ``run.seed``."""
+
+    missed_bottoms: float = _check(_range(0.0, 1.0), 0.0,
+                                   "probability that a bottom pulse never reaches the sensor (it "
+                                   "reads the baseline tension through it) [-]")
+    spurious_pulses: float = _check(_range(0.0, 100.0), 0.0,
+                                    "rate of spurious pulse-shaped bumps in the force [Hz]")
+    spurious_size: float = _check(_range(0.0, 100.0), 0.3, "height of a spurious pulse [N]")
+    spurious_width: float = _check(_range(1e-4, 1.0), 0.03,
+                                   "full width of a spurious pulse (raised cosine) [s]")
+    spikes: float = _check(_range(0.0, 1000.0), 0.0,
+                           "rate of single-sample spikes in the force [Hz]")
+    spike_size: float = _check(_range(0.0, 100.0), 1.0, "size of a spike (random sign) [N]")
+    sample_drop: float = _check(_range(0.0, 1.0), 0.0,
+                                "probability that a force sample is lost (the sensor repeats the "
+                                "last one) [-]")
+    timestamp_jitter: float = _check(_range(0.0, 0.1), 0.0,
+                                     "standard deviation of the sensor's sample-time jitter (the "
+                                     "sample is taken that much off its time stamp) [s]")
+    bias_drift: float = _check(_range(0.0, 10.0), 0.0,
+                               "random-walk bias of the force sensor [N/sqrt(s)]")
+    saturation: float = _check(_range(0.0, 1000.0), 0.0,
+                               "the force sensor saturates at +-this [N] (0: off)")
+    command_delay: float = _check(_range(0.0, 1.0), 0.0,
+                                  "extra transport delay of the hand command [s]")
+    hand_kick: tuple = _check(_times, (),
+                              "times at which the hand gets a short downward impulse that "
+                              "slackens the string [s]")
+    kick_impulse: float = _check(_range(0.0, 1.0), 0.005, "impulse of a hand kick [N s]")
+    kick_duration: float = _check(_range(1e-4, 0.1), 0.005,
+                                  "duration of a hand kick (a constant force) [s]")
 
 
 _SECTIONS = {
@@ -380,6 +427,7 @@ _SECTIONS = {
     "detector": DetectorConfig,
     "control": ControlConfig,
     "run": RunConfig,
+    "faults": FaultsConfig,
 }
 
 
@@ -396,6 +444,7 @@ class Config:
     detector: DetectorConfig = field(default_factory=DetectorConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
     run: RunConfig = field(default_factory=RunConfig)
+    faults: FaultsConfig = field(default_factory=FaultsConfig)
 
     @property
     def model_params(self) -> YoyoParams:

@@ -1,0 +1,66 @@
+"""The force sensor at the robot's hand, shared by every plant (no MuJoCo here).
+
+Its deterministic part (sampling, low-pass, delay) is :class:`~yoyo.observer.measurement.SignalPath`,
+which the robot knows and also applies to its own predicted tension; :class:`ForceSensor` adds
+the bias and the seeded white noise. Units: s, Hz, N.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from yoyo.config import Config
+from yoyo.observer.measurement import SignalPath
+
+__all__ = ["ForceSensor"]
+
+
+class ForceSensor:
+    """The string tension as the hand's force sensor reports it [N].
+
+    The true tension goes through the :class:`SignalPath`, then gets a constant bias of
+    ``sensor.bias`` N and white noise of standard deviation ``sensor.noise`` N from a
+    :class:`numpy.random.Generator` seeded with ``sensor.seed`` (or ``run.seed``).
+
+    Parameters
+    ----------
+    cfg : Config
+        ``sensor.*`` and ``run.seed``.
+    """
+
+    def __init__(self, cfg: Config):
+        s = cfg.sensor
+        self.path = SignalPath(s)
+        self.period = self.path.period
+        self.noise = s.noise
+        self.bias = s.bias
+        self._seed = s.seed if s.seed is not None else cfg.run.seed
+        self.reset()
+
+    def reset(self) -> None:
+        self.rng = np.random.default_rng(self._seed)
+        self._noise_block: list[float] = []      # drawn 4096 at a time (same numbers, less overhead)
+        self._noise_i = 0
+        self.path.reset()
+        self.value = 0.0
+        self.t_sample = -math.inf
+
+    def update(self, t: float, tension: Callable[[], float]) -> float:
+        """Take a sample of ``tension()`` if one is due at t [s]; return the held output [N]."""
+        if not self.path.due(t):
+            return self.value
+        delayed = self.path.push(tension())
+        if self.noise > 0.0:
+            if self._noise_i >= len(self._noise_block):
+                self._noise_block = self.rng.normal(0.0, self.noise, 4096).tolist()
+                self._noise_i = 0
+            noise = self._noise_block[self._noise_i]
+            self._noise_i += 1
+        else:
+            noise = 0.0
+        self.value = delayed + self.bias + noise
+        self.t_sample = t
+        return self.value
