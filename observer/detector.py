@@ -74,9 +74,6 @@ class BottomDetector:
     ----------
     cfg : DetectorConfig
         Thresholds [N], times [s], median and estimate choices (``detector.*``).
-    rate : float
-        Nominal sampling rate [Hz] (``sensor.rate``); used for the median's latency only, the
-        sample times passed to :meth:`update` are used for everything else.
     lag : float, optional
         Known sensor lag [s] subtracted from the event times (see :func:`sensor_lag`); applied
         only when ``cfg.compensate_lag`` is true.
@@ -89,9 +86,8 @@ class BottomDetector:
         Every event issued so far.
     """
 
-    def __init__(self, cfg: DetectorConfig, rate: float, lag: float = 0.0):
+    def __init__(self, cfg: DetectorConfig, lag: float = 0.0):
         self.cfg = cfg
-        self.rate = rate
         self.lag = lag if cfg.compensate_lag else 0.0
         self._thr = cfg.threshold
         self._rel = cfg.release
@@ -100,8 +96,8 @@ class BottomDetector:
 
     @classmethod
     def from_config(cls, cfg: Config) -> BottomDetector:
-        """A detector for ``cfg.detector`` at ``cfg.sensor.rate`` with the sensor's lag."""
-        return cls(cfg.detector, cfg.sensor.rate, sensor_lag(cfg))
+        """A detector for ``cfg.detector`` with the sensor's known lag."""
+        return cls(cfg.detector, sensor_lag(cfg))
 
     def reset(self) -> None:
         """Forget everything (baseline, pulse in progress, refractory, events)."""
@@ -276,7 +272,7 @@ def _crossing(ts: list[float], fs: list[float], level: float, k: int, step: int)
 
 
 def detect(t: Iterable[float], f: Iterable[float], cfg: DetectorConfig | None = None,
-           rate: float | None = None, lag: float = 0.0) -> list[dict]:
+           lag: float = 0.0) -> list[dict]:
     """Run a :class:`BottomDetector` over whole arrays (offline use).
 
     Parameters
@@ -285,8 +281,6 @@ def detect(t: Iterable[float], f: Iterable[float], cfg: DetectorConfig | None = 
         Sample times [s] and measured forces [N].
     cfg : DetectorConfig, optional
         Default: ``DetectorConfig()``.
-    rate : float, optional
-        Sampling rate [Hz]; default from the first two sample times.
     lag : float
         Known sensor lag [s] (see :func:`sensor_lag`).
 
@@ -300,9 +294,7 @@ def detect(t: Iterable[float], f: Iterable[float], cfg: DetectorConfig | None = 
     if len(t) != len(f):
         raise ValueError(f"detect: t and f differ in length ({len(t)} != {len(f)})")
     cfg = cfg or DetectorConfig()
-    if rate is None:
-        rate = 1.0 / (t[1] - t[0]) if len(t) > 1 and t[1] > t[0] else 1000.0
-    det = BottomDetector(cfg, rate, lag)
+    det = BottomDetector(cfg, lag)
     upd = det.update
     for ti, fi in zip(t, f):
         upd(ti, fi)

@@ -31,10 +31,10 @@ What the paper leaves open, decided here:
 - **Gating / re-synchronisation.** If |θ innovation| > ``observer.gate`` (default π/2: the
   model is more than a quarter turn off, outside the transition) the event is either *rejected*
   as spurious (when it comes less than half an expected interval after the last accepted one)
-  or the phase machine is *re-synchronised*: θ̂ = θ_b + π/2, θ̇̂ keeps its magnitude with the
-  sign the alternation of bottoms predicts, Φ restarts. (Rejecting a first outlier and
-  re-synchronising only on a second was tried: with a +10% J mismatch it lost the trick
-  sooner, 24 bottoms instead of 45.)
+  or the phase machine is *re-synchronised*: θ̂ = θ_b + π/2 with the speed the pulse peak gives
+  (or, without one, the model's own energy: :meth:`ImpulsiveLuenbergerObserver.resync_speed`) and
+  the sign the alternation of bottoms predicts (counting the half cycles since the last accepted
+  bottom, so that missed bottoms do not flip it); Φ restarts.
 - **Missed event.** Nothing special: the model runs on through its own bottom, Φ keeps
   accumulating, and the next event corrects over the longer interval.
 """
@@ -286,8 +286,9 @@ class ImpulsiveLuenbergerObserver:
                 upd.status = "rejected"
             else:
                 upd.status = "resync"
-                direction = -self._last_direction if self._last_direction else math.copysign(1.0, zb[1])
-                zb = np.array([self.theta_bottom, direction * abs(zb[1])] + list(zb[2:]))
+                direction = self._direction_after(t_event, expected, zb[1])
+                zb = np.array([self.theta_bottom, direction * self.resync_speed(peak_tension)]
+                              + list(zb[2:]))
         else:
             Phi_b = self.Phi[np.ix_(self.block, self.block)]
             try:
@@ -324,6 +325,44 @@ class ImpulsiveLuenbergerObserver:
             self._apply(tick.u)
         self.prop.advance(t_now)
         return upd
+
+    def _direction_after(self, t_event: float, expected: float, theta_dot: float) -> float:
+        """The sign of θ̇ at a bottom at t_event: bottoms alternate in direction, so it flips once
+        per half cycle of length ``expected`` [s] since the last accepted bottom (missed bottoms
+        counted in); the model's own sign when there was none."""
+        if not self._last_direction or self._last_event_t is None:
+            return math.copysign(1.0, theta_dot)
+        half_cycles = max(1, round((t_event - self._last_event_t) / expected))
+        return self._last_direction * (-1.0) ** half_cycles
+
+    def resync_speed(self, peak_tension: float | None) -> float:
+        """|θ̇| [rad/s] to re-synchronise with: from the pulse peak by the closed form
+        T = m (g + r θ̇²) of the mid-transition tension, else (no usable peak) the model's
+        energy (:meth:`bottom_speed`)."""
+        p = self.params
+        if peak_tension is not None and peak_tension / p.m - p.g > 0.0:
+            return math.sqrt((peak_tension / p.m - p.g) / p.r)
+        return self.bottom_speed()
+
+    def bottom_speed(self) -> float:
+        """|θ̇| [rad/s] the virtual yo-yo would have at its bottom with its current mechanical
+        energy (the hand as it is). A re-synchronisation moves the model to the bottom with this
+        speed: the model may be anywhere in its cycle (near an apex, |θ̇| ~ 0) when it is found
+        to be a quarter turn or more off, and its energy is what it still knows about the spin.
+        """
+        x = list(self.x)
+        E = self.model.energy(x)
+        xb = list(x)
+        xb[0], xb[4], xb[5] = self.theta_bottom, 0.0, 0.0
+        e0 = self.model.energy(xb)
+        xb[4] = 1.0
+        e_plus = self.model.energy(xb)
+        xb[4] = -1.0
+        e_minus = self.model.energy(xb)
+        b, a = 0.5 * (e_plus + e_minus) - e0, 0.5 * (e_plus - e_minus)   # E(w) = e0 + a w + b w²
+        if b <= 0.0 or E <= e0:
+            return abs(float(x[4]))
+        return (-a + math.sqrt(a * a + 4.0 * b * (E - e0))) / (2.0 * b)     # the root w > 0
 
     # -- the virtual yo-yo ------------------------------------------------------------------------
 

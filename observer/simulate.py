@@ -16,7 +16,6 @@ position) and the events in the JSON contract of DESIGN §5.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np

@@ -11,7 +11,7 @@ import pytest
 from yoyo.config import ControlConfig, YoyoParams, load_config
 from yoyo.control.energy import EnergyController, fall_force
 from yoyo.observer.model import Phase, YoyoModel
-from yoyo.observer.simulate import _rk4
+from yoyo.observer.simulate import rk4_advance
 
 P = YoyoParams()                       # TABLE II
 #: the paper's law and gains (§IV, §V-B); the shipped defaults are the shaped law (see below)
@@ -160,21 +160,8 @@ def run_true_state(cfg, ctrl, duration, tick=1e-3):
         t_end = t + tick
         while t < t_end - 1e-12:
             h = t_end - t
-            ph = sp.phase(x[0])
-            k = model.deriv(t, x, ph)
-            x1 = _rk4(model, t, x, h, k, ph)
-            for bnd in (sp.theta_b, sp.theta_left):
-                if (x[0] < bnd) != (x1[0] < bnd):
-                    hs = h * (bnd - x[0]) / (x1[0] - x[0])
-                    for _ in range(6):
-                        xs = _rk4(model, t, x, hs, k, ph)
-                        if abs(xs[0] - bnd) < 1e-12 or xs[4] == 0.0:
-                            break
-                        hs -= (xs[0] - bnd) / xs[4]
-                    d = 1.0 if x1[0] > x[0] else -1.0
-                    xs[0] = bnd - d * 1e-12
-                    h, x1 = hs, model.switch_velocity(t + hs, xs, bnd + d * 1e-12)
-                    break
+            k = model.deriv(t, x)
+            h, x1, _, _, _ = rk4_advance(model, t, x, k, h)     # lands on phase boundaries
             tb = sp.theta_bottom
             if (x[0] < tb) != (x1[0] < tb):
                 s = (tb - x[0]) / (x1[0] - x[0])

@@ -157,7 +157,7 @@ def test_lowpass_lag_is_compensated():
 
 def test_streaming_equals_batch_and_reports_once():
     t, f = pulse_train(CENTRES[:4], seed=5)
-    det = BottomDetector(DetectorConfig(), RATE)
+    det = BottomDetector(DetectorConfig())
     out = [det.update(ti, fi) for ti, fi in zip(t.tolist(), f.tolist())]
     fired = [(i, e) for i, e in enumerate(out) if e is not None]
     assert [e["t"] for _, e in fired] == [e["t"] for e in detect(t, f)]

@@ -52,8 +52,10 @@ class TimestampJitter(Hook):
 
 class MissedBottoms(Hook):
     """With probability ``p`` a bottom pulse never reaches the sensor: from the start of the
-    transition (ground truth) until ``tail`` s after its end the robot reads the mean of the
-    readings of the ``window`` s before it, plus the sensor's white noise.
+    transition (ground truth) until ``tail`` s after its end the robot reads the baseline: the
+    mean of the readings of the ``window`` s before it, plus m ÿ_t (the yo-yo's true mass times
+    the hand's acceleration from the encoder, which the string force always carries), plus the
+    sensor's white noise.
 
     ``pattern``, if given, replaces the random draw: the k-th bottom is missed when
     ``pattern(k)`` is true (k counts bottoms from 0), for tests and scripted scenarios.
@@ -62,6 +64,8 @@ class MissedBottoms(Hook):
     def __init__(self, cfg: Config, pattern=None, tail: float = 0.03, window: float = 0.05):
         self.p = cfg.faults.missed_bottoms
         self.noise = cfg.sensor.noise
+        self.mass = cfg.yoyo.m
+        self._y: tuple = ()
         self.rng = _rng(cfg, "missed_bottoms")
         self.pattern = pattern
         self.tail = tail
@@ -74,6 +78,7 @@ class MissedBottoms(Hook):
         self.missed: list[float] = []        # start times of the pulses hidden [s]
 
     def reading(self, loop, r: Reading) -> Reading:
+        self._y = (*self._y[-2:], (r.t, r.hand_y))
         inside = loop.plant.phase() == Phase.TRANSITION
         if inside and not self._in:                 # a transition begins: draw for this pulse
             self._in, self._end = True, None
@@ -88,7 +93,11 @@ class MissedBottoms(Hook):
         if self._in and self._end is not None and r.t > self._end:
             self._in = False
         if self._in and self._miss:
-            return r._replace(force=self._level + (self.rng.normal(0.0, self.noise) if self.noise else 0.0))
+            f = self._level + (self.rng.normal(0.0, self.noise) if self.noise else 0.0)
+            if len(self._y) == 3:
+                (t0, y0), (t1, y1), (t2, y2) = self._y
+                f += self.mass * (y2 - 2.0 * y1 + y0) / ((t2 - t1) * (t1 - t0))
+            return r._replace(force=f)
         self._recent.append(r.force)
         return r
 

@@ -44,6 +44,7 @@ class AnalyticPlant:
 
     def reset(self, theta: float = 0.0, theta_dot: float = 0.0) -> None:
         self.t = 0.0
+        self._steps = 0
         self.x = self.model.initial_state(theta=theta, theta_dot=theta_dot)
         self.model.u_y = 0.0
         self.k, self._tension = derivative(self.model, self.t, self.x)
@@ -64,8 +65,10 @@ class AnalyticPlant:
 
     def step(self, n: int = 1) -> None:
         model, ev = self.model, self.events
-        for _ in range(n):
-            h, x1, k1, ten, switch = rk4_advance(model, self.t, self.x, self.k, self._dt)
+        self._steps += n
+        t_end = self._steps * self._dt          # exactly n steps on: a step that lands on a
+        while self.t < t_end - 1e-12:           # phase boundary is completed by a second one
+            h, x1, k1, ten, switch = rk4_advance(model, self.t, self.x, self.k, min(self._dt, t_end - self.t))
             if switch is not None:
                 ev.switch(self.t + h, switch[0], switch[1], model.centre_position(x1)[1])
             else:

@@ -1,0 +1,118 @@
+"""The closed loop as a library: ClosedLoop with hooks, the plants' shared interface, stop rules.
+
+Physics checked elsewhere; here: the loop's joints. The analytic plant runs without MuJoCo, the
+control period must be a multiple of the plant step, both plants satisfy the Plant protocol and
+record events in one format, and the observer re-synchronises after missed bottoms injected by a
+fault hook driven through ``ClosedLoop`` directly.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from yoyo.config import ConfigError, load_config
+from yoyo.observer.model import Phase
+from yoyo.tools.closed_loop import ClosedLoop, control_substeps
+from yoyo.tools.faults import MissedBottoms
+from yoyo.tools.hooks import Hook, StopRun
+from yoyo.twin.base import Plant, Reading
+
+
+def test_analytic_closed_loop_does_not_import_mujoco():
+    code = ("import sys\n"
+            "from yoyo.config import load_config\n"
+            "from yoyo.tools.closed_loop import run_closed_loop\n"
+            "r = run_closed_loop(load_config(), 1.5, plant='analytic')\n"
+            "assert r['bottoms'], 'no bottom in 1.5 s'\n"
+            "print('mujoco' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_control_period_must_be_a_multiple_of_the_timestep():
+    assert control_substeps(1e-3, 2.5e-4) == 4
+    with pytest.raises(ConfigError, match="integer multiple of plant.timestep"):
+        control_substeps(1e-3, 3e-4)
+    cfg = load_config(overrides=["plant.timestep=0.0003"])
+    with pytest.raises(ConfigError, match="run.control_rate"):
+        ClosedLoop.from_config(cfg, "analytic")
+
+
+@pytest.mark.parametrize("name", ["analytic", "mujoco"])
+def test_both_plants_satisfy_the_protocol_and_share_the_event_format(name):
+    cfg = load_config()
+    loop = ClosedLoop.from_config(cfg, name)
+    plant = loop.plant
+    assert isinstance(plant, Plant)
+    loop.run(2.2)
+    ev = plant.events
+    assert ev.bottoms and ev.apexes and ev.switches
+    assert set(ev.bottoms[0]) == {"t", "theta_dot", "tension", "peak_tension"}
+    assert set(ev.apexes[0]) == {"t", "y", "climb", "theta", "side"}
+    assert {s["from"] for s in ev.switches} <= {"right", "transition", "left"}
+    assert isinstance(plant.phase(), Phase)
+    r = plant.read()
+    assert isinstance(r, Reading) and r.t == plant.time
+    top, end = plant.string_points()
+    # the string runs from the hand down to where it leaves the axle: its length is at most l
+    # (plus the elastic stretch of the full plant, < 1 mm)
+    assert 0.0 < np.linalg.norm(end - top) < cfg.yoyo.l + 1e-3
+    assert abs(np.linalg.norm(plant.disc_quat()) - 1.0) < 1e-9
+
+
+class _Count(Hook):
+    def __init__(self):
+        self.ticks, self.events, self.started, self.finished = 0, 0, 0, None
+
+    def start(self, loop):
+        self.started += 1
+
+    def event(self, loop, record):
+        self.events += 1
+
+    def after_step(self, loop):
+        self.ticks += 1
+        if loop.plant.time >= 1.2 - 1e-9:          # float sums of 0.25 ms steps
+            raise StopRun("stopped", "by the hook")
+
+    def finish(self, loop, result):
+        self.finished = result.status
+
+
+def test_hooks_see_every_tick_and_can_stop_the_run():
+    h = _Count()
+    res = ClosedLoop.from_config(load_config(), "analytic").run(5.0, hooks=[h])
+    assert (res.status, res.reason) == ("stopped", "by the hook")
+    assert h.started == 1 and h.finished == "stopped"
+    assert h.ticks == 1200                                   # 1.2 s at 1 kHz
+    assert h.events == len(res.records) >= 1
+
+
+def test_observer_resynchronises_after_three_missed_bottoms():
+    """The 7th-9th bottoms never reach the sensor (a fault hook on what the robot reads): the next
+    real pulse comes ~4 half cycles after the last accepted one, a quarter turn or more from the
+    model's bottom, so the observer re-synchronises (direction from the count of half cycles,
+    speed from the pulse peak) and is back within the nominal few percent two bottoms later.
+    run.max_silence is raised so the 3.2 s without a bottom does not end the run."""
+    cfg = load_config(overrides=["run.max_silence=6"])
+    loop = ClosedLoop.from_config(cfg, "mujoco")
+    miss = MissedBottoms(cfg, pattern=lambda k: k in (6, 7, 8))
+    res = loop.run(16.0, hooks=[miss]).to_json()
+    assert res["status"] == "ok", res["reason"]
+    assert len(miss.missed) == 3
+    b = res["bottoms"]
+    gap = [i for i in range(1, len(b)) if b[i]["t"] - b[i - 1]["t"] > 2.5]
+    assert len(gap) == 1, "expected one gap of three missed bottoms"
+    after = b[gap[0]:]
+    assert after[0]["status"] == "resync"
+    # the resync's speed comes from the pulse peak (closed form m(g + r θ̇²)): within 5 %
+    assert abs(after[0]["theta_dot_error"]) < 0.05
+    # the sign is right (the 3 missed bottoms did not flip it) and the errors settle to the
+    # nominal level of the full plant (max ~1.8 % in 120 s runs) within a few bottoms
+    errs = np.abs([x["theta_dot_error"] for x in after[3:] if x.get("theta_dot_error") is not None])
+    assert errs.size >= 5 and errs.max() < 0.035
+    assert all(x["status"] == "corrected" for x in after[1:])
