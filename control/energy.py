@@ -43,68 +43,41 @@ Decisions on what the paper leaves open
   ~1e-4 and :math:`\alpha \approx \alpha_0`: the gains carry units (K_p, K_i in 1/J², K_d in s/J²).
 - **Direction on a servo-held hand** (``control.direction``): the paper's law is derived from
   Eq. (22), a hand that is *force driven* (no holding servo), where a steady pull accelerates the
-  hand and the yo-yo with it. Our hand is held by a stiff PD servo (DESIGN §4): a pull ``u``
-  only displaces it by :math:`u/k_p`, and the work it does on the yo-yo over a half cycle is
+  hand and the yo-yo with it. Our hand is held by a PD servo (DESIGN §4): a pull ``u`` only
+  displaces it by :math:`u/k_p`, and the work it does on the yo-yo over a half cycle is
   :math:`\oint T\,dy_t` (the inertial part integrates to zero). Pulling up while the tension is
   ~m g J/(J + mR²) during the fall and being released at the start of the transition, while the
-  tension rises to ~m(g + rθ̇²), *removes* energy. ``pull`` (the default) is the paper's sign;
-  ``push`` applies the same magnitude downwards, so that the release at the transition lifts
-  the hand while the string tension is high — Žlajpah's rule (hand moving up as the yo-yo
-  reaches the bottom) on a held hand. Measured on the analytic model fed the true state
-  (``tests/test_controller.py``): the printed law with the default servo (k_p = 2000 N/m) does
-  not slow the decay at all; ``push`` with ``hand.kp=200, hand.kd=5, alpha0=100, E_d=0.04``
-  holds θ̇ at the bottoms at 40.14 ± 0.01 rad/s for 30 s where the open loop decays to a third.
-  The balance then sits where the E < E_d gate cuts the push, not at E_d (E ≈ 0.048 J there).
-  The release is a servo transient: it puts a ~2.4 N, ~7 ms spike into the sensed tension at
-  the start of the transition, which the bottom detector sees (see its notes).
+  tension rises to ~m(g + rθ̇²), *removes* energy. ``pull`` is the paper's sign; ``push`` applies
+  the same magnitude downwards, so that the release at the transition lifts the hand while the
+  string tension is high — Žlajpah's rule (hand moving up as the yo-yo reaches the bottom) on a
+  held hand.
 
 The shipped default: the shaped law (``control.law = shaped``)
 -------------------------------------------------------------
-The paper's law (``control.law=paper control.direction=pull control.xi=V
-control.pid_form=incremental control.E_d_ratio=1`` with α0 = 30, K_p = 30, K_i = 0.1, K_d = 5)
-stays available; it does not sustain our twin (above). What the default changes, and why
-(numbers measured with ``yoyo run`` on the full MuJoCo plant, TABLE II):
+The paper's law stays available (``yoyo run --config yoyo/configs/paper.yaml``). The default
+changes five things; the measurements behind each are in the README ("Controller"):
 
-1. **Push** (``direction=push``), magnitude α × the Eq. (23)/(24) bracket at the current
-   |θ̇_v|: it grows from zero at the apex with θ̇_v, so the hand sinks slowly while the tension
-   is low (~0.47 N) during the fall.
-2. **The E < E_d gate, smoothed** (``energy_gate``): cutting the push mid-fall was a force
-   step that rang the hand/string (a ~1.3 N spike and dip the detector took for a bottom); the
-   gate now starts the same raised-cosine fade as the release (item 3), and the detectors see
-   the force minus the hand's own m·ÿ_t (``detector.hand_compensation``). The energy itself is
-   held by α (item 4); in steady state the gate rarely fires before the pulse (120 s runs with
-   and without it differ by < 0.1% in the climb spread).
+1. **Push** (``direction=push``), magnitude α × the Eq. (23)/(24) bracket at the current |θ̇_v|:
+   it grows from zero at the apex with θ̇_v, so the hand sinks slowly while the tension is low.
+2. **The E < E_d gate, smoothed** (``energy_gate``): instead of cutting the push mid-fall (a
+   force step that rings the hand and string), reaching E_d starts the same raised-cosine fade
+   as the release.
 3. **Smooth release on the measured pulse** (``release_trigger=sensor``): the push fades out by
-   a raised cosine over ``release_time`` (40 ms) from the moment the force sensor shows the
-   bottom pulse has begun (:attr:`BottomDetector.onset`, armed only within
-   ``release_width`` = 3 rad of the virtual bottom; without an onset the fade starts a quarter
-   turn before the virtual bottom). The hand then rises through the high-tension part of the
-   pulse: on the full plant ~4.5 mJ enters per pulse (∫T dy_t over ±60 ms) against ~2.7 mJ
-   spent lowering the hand during the fall. Timing the fade from the *model* instead
-   (``release_trigger=model``, a fade over ``release_width`` before the virtual bottom) left
-   the lift ~15-30 ms after the real peak: the observer's model is late there (it loses less
-   energy than the plant, so it climbs higher and comes back later), and only ~2 mJ entered.
-4. **Signed energy loop** (``xi=deficit``, ``pid_form=positional``): ξ_k = (E_d − E_k)/E_d
-   and α = α0 + K_p ξ_k + K_i Σξ_j (+ K_d Δξ/Δt, 0 by default), with no integration while α
-   is clamped at 1. V ≥ 0 loses the sign, so with ξ = V α can only grow; with the signed
-   deficit the integral finds the α that balances the losses (~185-195 on the full plant,
-   where the open loop loses ~11 % of E per half cycle). α0 = 190 starts near it; K_p = 300,
-   K_i = 60 (per unit relative deficit) settle in ~5 bottoms; K_p = 1000, K_i = 100 made α
-   follow the ~1 % estimate noise and the climbs spread ±5 %.
-5. **E_d = 0.65 × the energy at the first bottom** (``E_d_ratio``): the first bottom's energy
-   is that of a fall from the fully wound state, so holding it means climbing back into the
-   hand; any overshoot winds the yo-yo fully and the trick is lost. A model that believes the
-   wrong J or the thin-string geometry biases the virtual energy, and the real yo-yo is then
-   regulated higher than meant: at 0.85 both mismatch runs of issue 4 (J +10%, past model)
-   climbed into the hand and were lost; at 0.65 (climb ~5.4 cm) they sustain 120 s. Measured
-   on the full plant, 120 s, `yoyo run --set control.E_d_ratio=R`: R = 0.6, 0.65 and 0.85
-   sustain; 0.7 and 0.75 lose the trick after 50-65 bottoms (the θ innovations alternate in
-   sign and grow until a re-synchronisation); not understood yet.
-6. **A softer holding servo** (``hand.kp = 300 N/m``, ``hand.kd = 6 N s/m``; a stiff
-   2000 / 20 was the first choice, and with it no push or pull does work): a
-   push of ~2 N then moves the hand ~6-7 mm (the lift that does the work), and with the
-   yo-yo's ~0.05 kg the hand/yo-yo mode (~12 Hz) is well damped (ζ ≈ 0.7), so the release
-   does not ring. ``control.force_tau`` = 10 ms (was 20 ms).
+   a raised cosine over ``release_time`` from the moment the force sensor shows the bottom pulse
+   has begun (:attr:`~yoyo.observer.detector.BottomDetector.onset`, armed only within
+   ``release_width`` of the virtual bottom; without an onset the fade starts a quarter turn
+   before the virtual bottom). The hand then rises through the high-tension part of the pulse.
+   ``release_trigger=model`` fades by the virtual angle instead.
+4. **Signed energy loop** (``xi=deficit``, ``pid_form=positional``): ξ_k = (E_d − E_k)/E_d and
+   α = α0 + K_p ξ_k + K_i Σξ_j (+ K_d Δξ/Δt), with no integration while α is clamped at 1.
+   V ≥ 0 loses the sign, so with ξ = V α can only grow; with the signed deficit the integral
+   finds the α that balances the losses.
+5. **E_d = E_d_ratio × the energy at the first bottom**: the first bottom's energy is that of a
+   fall from the fully wound state, so holding it means climbing back into the hand, and a
+   biased virtual energy regulates the real yo-yo higher than meant.
+
+The holding servo (``hand.kp``, ``hand.kd``) is soft enough that a push of ~2 N moves the hand
+a few millimetres (the lift that does the work) and the hand/yo-yo mode is well damped.
 
 References
 ----------

@@ -39,16 +39,12 @@ Event features (computed once, when the pulse closes, from its stored samples):
 
 :func:`detect` runs the same detector over whole arrays (offline).
 
-Known limitation (measured in the closed loop with ``control.direction=push``): the servo's
-release at the start of the transition puts a ~2.4 N, ~7 ms spike into the tension. Merged with
-the pulse it pulls the centroid ~4 ms early (a steady bias); separated from it by a dip below
-``release`` it is taken as the event (~48 ms early) and the real pulse falls in the refractory
-time. The robot knows when it releases; blanking around its own force steps is not done here.
-The shipped controller (``control.law=shaped``) avoids such steps altogether: it fades its push
-out smoothly, starting at :attr:`BottomDetector.onset` (the measured pulse has risen above
-``threshold``: known in real time, ~25 ms before the peak). ``refractory`` is 0.05 s (was
-0.2 s): long enough that one pulse never gives two events, short enough that a transient just
-before a pulse cannot hide it.
+A force step of the hand itself (a servo release) puts a short spike into the tension, which can
+merge with a pulse or be taken for one; the shipped controller (``control.law=shaped``) avoids
+such steps by fading its push out from :attr:`BottomDetector.onset` (the measured pulse has risen
+above ``threshold``, known in real time before the peak); the robot also subtracts the hand's
+own m ÿ_t before detection (:mod:`yoyo.observer.measurement`). The README ("Observer and
+detector") has the measurements behind these choices.
 """
 
 from __future__ import annotations

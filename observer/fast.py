@@ -1,4 +1,4 @@
-r"""Compiled fixed-step propagation of the analytic model with θ_s held (issue 2, "Speed").
+r"""Compiled fixed-step propagation of the analytic model with θ_s held.
 
 This is :mod:`yoyo.observer.model` and the ``'rk4'`` path of :mod:`yoyo.observer.simulate`
 ported operation for operation to `numba <https://numba.pydata.org>`_, for the configurations the
@@ -684,8 +684,7 @@ class FastModel:
                 dt: float | None = None) -> tuple[Event, ...]:
         """Advance ``x`` (float64 array of 8, modified in place) from t0 to t1, pull u_y held.
 
-        The observer's per-tick call, with the least overhead (no copy; about 1 µs per 1 ms
-        tick, most of it the Python-to-compiled call; see ``yoyo bench``). Steps of at most
+        The observer's per-tick call, with the least overhead (no copy). Steps of at most
         ``dt`` (default ``model.dt``), shortened to land on phase switches. A ``'stop'`` event
         (string rewound fully, or dead at the bottom) ends the call early: its ``t`` is where
         ``x`` was left.

@@ -262,10 +262,29 @@ class ImpulsiveLuenbergerObserver:
         t_detected = t_now if t_detected is None else t_detected
         t_event = min(t_event, t_now)
         replay = self._rewind_to(t_event)
-        k = len(self.updates)
         interval = t_event - self._last_event_t if self._last_event_t is not None else math.nan
         z = np.array([self.x[i] for i in self.idx] + ([self.rho] if self.estimate_friction else []))
         zb = z[self.block]
+        y = self._output(zb, theta_measured, peak_tension, theta_dot_measured)
+        innov = y - self.C @ zb
+        upd = ObserverUpdate(k=len(self.updates), t_event=t_event, t_detected=t_detected,
+                             status="corrected", innovation=innov.tolist(), theta_dot_before=zb[1],
+                             interval=interval)
+        z[self.block] = self._corrected_block(upd, zb, innov, peak_tension)
+        z[1] = y_t                                   # hand height from the encoder
+        if upd.status != "rejected":
+            self._accept(upd, z)
+        upd.theta_dot_after = float(self.x[4])
+        self.updates.append(upd)
+        for tick in replay:                  # the ticks since t_event, with their inputs
+            self.prop.advance(tick.t)
+            self._apply(tick.u)
+        self.prop.advance(t_now)
+        return upd
+
+    def _output(self, zb: np.ndarray, theta_measured: float | None, peak_tension: float | None,
+                theta_dot_measured: float | None) -> np.ndarray:
+        """The measured output y of Eq. (11): θ at the event, and θ̇ with ``timing+impulse``."""
         y = [self.theta_bottom if theta_measured is None else theta_measured]
         if self.impulse:
             p = self.params
@@ -276,55 +295,49 @@ class ImpulsiveLuenbergerObserver:
             else:
                 mag = abs(zb[1])
             y.append(math.copysign(mag, zb[1]))
-        innov = np.array(y) - self.C @ zb
-        upd = ObserverUpdate(k=k, t_event=t_event, t_detected=t_detected, status="corrected",
-                             innovation=innov.tolist(), theta_dot_before=zb[1], interval=interval)
+        return np.array(y)
+
+    def _corrected_block(self, upd: ObserverUpdate, zb: np.ndarray, innov: np.ndarray,
+                         peak_tension: float | None) -> np.ndarray:
+        """The gated correction of the (θ, θ̇[, ρ]) block: Eq. (10), a re-synchronisation, or
+        none (``upd.status`` says which)."""
         if abs(innov[0]) > self.gate:
             expected = self.prop.partition * self.partitions
-            recent = self._last_event_t is not None and t_event - self._last_event_t < 0.5 * expected
-            if recent:
+            t_event = upd.t_event
+            if self._last_event_t is not None and t_event - self._last_event_t < 0.5 * expected:
                 upd.status = "rejected"
-            else:
-                upd.status = "resync"
-                direction = self._direction_after(t_event, expected, zb[1])
-                zb = np.array([self.theta_bottom, direction * self.resync_speed(peak_tension)]
-                              + list(zb[2:]))
-        else:
-            Phi_b = self.Phi[np.ix_(self.block, self.block)]
-            try:
-                L = observer_gain(Phi_b, self.C, self.poles)
-            except (ValueError, np.linalg.LinAlgError):
-                # Φ over a very short interval is nearly I and the pair is not (numerically)
-                # observable: such an event (a double pulse) carries no usable information
-                L = None
-                upd.status = "rejected"
-            if L is not None:
-                upd.gain = L.tolist()
-                upd.eigenvalues = sorted(np.linalg.eigvals(Phi_b - L @ self.C @ Phi_b).tolist(),
-                                         key=lambda v: (abs(v), np.angle(v)))
-                zb = zb + L @ innov
-        z[self.block] = zb
-        z[1] = y_t                                   # hand height from the encoder
-        if upd.status != "rejected":
-            for i, v in zip(self.idx, z):
-                self.x[i] = float(v)
-            if self.estimate_friction:
-                self.prop.fast.friction = min(max(float(z[-1]), 0.0), 20.0) * self.model.params.e
-                upd.friction = self.prop.fast.friction
-            # the corrected state may sit on the other side of a phase boundary: fine, the
-            # phase is a function of θ alone
-            if self._last_event_t is not None and upd.status == "corrected":
-                self.prop.partition = max(interval, 0.05) / self.partitions
-            self._last_event_t = t_event
-            self._last_direction = math.copysign(1.0, self.x[4])
-            self.prop.restart()
-        upd.theta_dot_after = float(self.x[4])
-        self.updates.append(upd)
-        for tick in replay:                  # the ticks since t_event, with their inputs
-            self.prop.advance(tick.t)
-            self._apply(tick.u)
-        self.prop.advance(t_now)
-        return upd
+                return zb
+            upd.status = "resync"
+            direction = self._direction_after(t_event, expected, zb[1])
+            return np.array([self.theta_bottom, direction * self.resync_speed(peak_tension)]
+                            + list(zb[2:]))
+        Phi_b = self.Phi[np.ix_(self.block, self.block)]
+        try:
+            L = observer_gain(Phi_b, self.C, self.poles)
+        except (ValueError, np.linalg.LinAlgError):
+            # Φ over a very short interval is nearly I and the pair is not (numerically)
+            # observable: such an event (a double pulse) carries no usable information
+            upd.status = "rejected"
+            return zb
+        upd.gain = L.tolist()
+        upd.eigenvalues = sorted(np.linalg.eigvals(Phi_b - L @ self.C @ Phi_b).tolist(),
+                                 key=lambda v: (abs(v), np.angle(v)))
+        return zb + L @ innov
+
+    def _accept(self, upd: ObserverUpdate, z: np.ndarray) -> None:
+        """Write the corrected reduced state z into the virtual yo-yo and restart Φ."""
+        for i, v in zip(self.idx, z):
+            self.x[i] = float(v)
+        if self.estimate_friction:
+            self.prop.fast.friction = min(max(float(z[-1]), 0.0), 20.0) * self.model.params.e
+            upd.friction = self.prop.fast.friction
+        # the corrected state may sit on the other side of a phase boundary: fine, the phase is
+        # a function of θ alone
+        if self._last_event_t is not None and upd.status == "corrected":
+            self.prop.partition = max(upd.interval, 0.05) / self.partitions
+        self._last_event_t = upd.t_event
+        self._last_direction = math.copysign(1.0, self.x[4])
+        self.prop.restart()
 
     def _direction_after(self, t_event: float, expected: float, theta_dot: float) -> float:
         """The sign of θ̇ at a bottom at t_event: bottoms alternate in direction, so it flips once

@@ -73,7 +73,7 @@ def analytic_vs_solve_ivp(cfg: Config, repeat: int = 3) -> dict:
     - ``python_rk4_vs_solve_ivp``: the Python ``'rk4'`` path, for scale.
 
     ``errors``: the first five bottom times of each fixed-step run against DOP853 with
-    rtol 1e-13 (issue 2 item 7 asks for <= 1e-6 s); the RK45 baseline's own error for scale.
+    rtol 1e-13; the RK45 baseline's own error for scale.
     """
     from yoyo.observer import fast
 

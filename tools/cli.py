@@ -42,7 +42,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--config", metavar="FILE.yaml", help="config file (default: TABLE II)")
+    parser.add_argument("--config", metavar="FILE.yaml", action="append", default=None,
+                        help="config file (default: TABLE II); repeatable: files merge in order, "
+                             "a later one winning")
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="dotted.key=value", help="override one config key (repeatable)")
     parser.add_argument("--json", metavar="PATH", help="write the machine-readable result here")

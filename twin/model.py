@@ -92,8 +92,17 @@ def build_spec(cfg: Config, hand_mode: str | None = None) -> tuple[mujoco.MjSpec
     spec = mujoco.MjSpec.from_file(str(model_path()))
     spec.option.timestep = p.timestep
     spec.option.gravity = [0.0, 0.0, -y.g]
+    _set_bodies(spec, cfg, fx)
+    _set_joints(spec, cfg, fx)
+    _set_spool(spec, cfg)
+    # rest keyframe: fully wound (lever = r_s), everything else 0
+    spec.delete(spec.key("rest"))
+    return spec, fx
 
-    # -- bodies
+
+def _set_bodies(spec: mujoco.MjSpec, cfg: Config, fx: Effects) -> None:
+    """Masses and inertias of the hand, the string-angle link and the yo-yo."""
+    y, p = cfg.yoyo, cfg.plant
     hand = spec.body("hand")
     hand.pos = [cfg.hand.x0, 0.0, cfg.hand.y0]
     hand.mass = y.m_t
@@ -106,7 +115,10 @@ def build_spec(cfg: Config, hand_mode: str | None = None) -> tuple[mujoco.MjSpec
     body.inertia = [Jt, y.J, Jt]
     body.ipos = [fx.mass_offset, 0.0, 0.0]
 
-    # -- joints
+
+def _set_joints(spec: mujoco.MjSpec, cfg: Config, fx: Effects) -> None:
+    """The hand servo, and each effect's joint: its values, or the joint removed when off."""
+    y, p = cfg.yoyo, cfg.plant
     if not fx.hand_free:
         _delete_joint(spec, "hand_y")
         for name in ("hand_servo", "hand_force"):
@@ -153,7 +165,10 @@ def build_spec(cfg: Config, hand_mode: str | None = None) -> tuple[mujoco.MjSpec
         for name in ("hand_pad", "disc_left_collision", "disc_right_collision"):
             spec.delete(spec.geom(name))
 
-    # -- spool equalities
+
+def _set_spool(spec: mujoco.MjSpec, cfg: Config) -> None:
+    """The spool's phase equalities (polycoef, see the module docstring) and the spin friction."""
+    y = cfg.yoyo
     k = y.l_w / (2.0 * math.pi)
     r, r_s, l, tb = y.r, y.r_s, y.l, y.theta_b
     # left: theta_l = psi - tb; L = l - r tl - k tl^2 / 2; rho = r + k tl, expanded in psi
@@ -168,7 +183,7 @@ def build_spec(cfg: Config, hand_mode: str | None = None) -> tuple[mujoco.MjSpec
         "left_lever": [r - k * tb, k, 0.0, 0.0, 0.0],
         "left_pivot": [math.pi, 0.0, 0.0, 0.0, 0.0],
     }
-    tc = p.equality_timeconst
+    tc = cfg.plant.equality_timeconst
     for name, c in coefs.items():
         eq = spec.equality(name)
         data = list(eq.data)
@@ -178,9 +193,6 @@ def build_spec(cfg: Config, hand_mode: str | None = None) -> tuple[mujoco.MjSpec
     # spin friction -e R theta_dot: affine gain -e * velocity, ctrl = R (set every step)
     fr = spec.actuator("spin_friction")
     fr.gainprm[2] = -y.e
-    # rest keyframe: fully wound (lever = r_s), everything else 0
-    spec.delete(spec.key("rest"))
-    return spec, fx
 
 
 def _is_seq(v) -> bool:

@@ -206,7 +206,7 @@ class HandConfig:
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """The MuJoCo plant's extra effects (issue 3); each one a knob."""
+    """The MuJoCo plant's extra effects; each one a knob."""
 
     preset: str = _check(_choice("full", "analytic-equivalent"), "full",
                          "full: the effects below with their values; analytic-equivalent: every "
@@ -265,8 +265,7 @@ class ObserverConfig:
                          "(rejected once, re-synchronised if repeated) [rad]")
     estimate_friction: bool = _check(_boolean, False,
                                      "also estimate the spin friction e (a third observer state, "
-                                     "relative to model.params.e): absorbs the plant's unmodelled "
-                                     "losses (errors 1.4% -> 0.3%) but loses the J/past mismatch runs")
+                                     "relative to model.params.e; see the README's known limits)")
     friction_pole: float = _check(_range(0.0, 0.999), 0.7,
                                   "the eigenvalue placed for the friction state (closer to 1: "
                                   "slower, smoother adaptation)")
@@ -547,15 +546,27 @@ def _check_consistency(cfg: Config) -> None:
                           f"detector.threshold = {cfg.detector.threshold:g} N")
 
 
-def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> Config:
+def load_config(path: str | Path | list | tuple | None = None,
+                overrides: list[str] | None = None) -> Config:
     """Load a YAML config (default: TABLE II) and apply ``dotted.key=value`` overrides.
+
+    ``path`` may be a list of files: they are merged in order, a later file's keys winning
+    (each file may be partial; what no file sets keeps its TABLE II default).
 
     Raises
     ------
     ConfigError
         With a one-line message naming the file or dotted key and what is allowed.
     """
-    path = Path(path) if path is not None else default_config_path()
+    paths = [path] if path is None or isinstance(path, (str, Path)) else list(path)
+    data: dict = {}
+    for p in paths or [None]:
+        _merge(data, _read_yaml(Path(p) if p is not None else default_config_path()))
+    cfg = _build(data)
+    return cfg.with_overrides(overrides) if overrides else cfg
+
+
+def _read_yaml(path: Path) -> dict:
     try:
         text = path.read_text()
     except OSError as exc:
@@ -569,8 +580,16 @@ def load_config(path: str | Path | None = None, overrides: list[str] | None = No
     data = {} if data is None else data
     if not isinstance(data, dict):
         raise ConfigError(f"--config {path}: expected a mapping of sections at the top level")
-    cfg = _build(data)
-    return cfg.with_overrides(overrides) if overrides else cfg
+    return data
+
+
+def _merge(into: dict, more: dict) -> None:
+    """Merge ``more`` into ``into`` in place, mappings key by key (a later value wins)."""
+    for k, v in more.items():
+        if isinstance(v, dict) and isinstance(into.get(k), dict):
+            _merge(into[k], v)
+        else:
+            into[k] = v
 
 
 def describe_keys() -> list[tuple[str, Any, str]]:

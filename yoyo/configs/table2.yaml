@@ -17,9 +17,7 @@ model:
   coupling: exact
   left_length: mirror
 control:            # retuned for the servo-held twin (control/energy.py docstring); the paper's
-                    # law and gains (§V-B): --set control.law=paper control.direction=pull
-                    # control.xi=V control.pid_form=incremental control.E_d_ratio=1
-                    # control.alpha0=30 control.kp=30 control.ki=0.1 control.kd=5
+                    # law and gains (§V-B): yoyo run --config yoyo/configs/paper.yaml
   alpha0: 190.0
   kp: 300.0
   ki: 60.0
