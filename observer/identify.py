@@ -85,7 +85,10 @@ HAND_FIXED_TOL = 1e-4
 RELEASE_GUARD = 2e-3
 #: 95% two-sided normal quantile.
 Z95 = 1.959963984540054
-#: Relative finite-difference step of the covariance Jacobian (central differences) [-].
+#: Finite-difference step of the covariance Jacobian (central differences), in the scaled
+#: variables (relative to each parameter) [-]. The model's tension steps at each phase switch and
+#: is sampled on the model.dt grid; a step this small keeps grid points from crossing a switch,
+#: so the derivatives are those of the smooth part (larger steps pick up the steps).
 COV_STEP = 1e-7
 
 

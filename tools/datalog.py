@@ -110,7 +110,7 @@ def _read(path: str | os.PathLike, columns: tuple[tuple[str, ...], tuple[str, ..
         k = int(bad[0]) + 1
         lineno = data[k][0]
         kind = "duplicate time" if dt[k - 1] == 0.0 else "time goes backwards:"
-        raise LogError(f"{name}: line {lineno}: {kind} t = {t[k]!r} s after t = {t[k - 1]!r} s "
+        raise LogError(f"{name}: line {lineno}: {kind} t = {float(t[k])!r} s after t = {float(t[k - 1])!r} s "
                        f"(times must increase strictly)")
     return out
 
