@@ -62,17 +62,37 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def positive_float(name: str):
-    """argparse type: a finite float > 0, with a one-line error naming the flag."""
+def positive_float(name: str, unit: str = "s"):
+    """argparse type: a finite float > 0 [unit], with a one-line error naming the flag."""
+    return _float_arg(name, unit, lambda v: v > 0, "> 0")
+
+
+def nonnegative_float(name: str, unit: str = "s"):
+    """argparse type: a finite float >= 0 [unit], with a one-line error naming the flag."""
+    return _float_arg(name, unit, lambda v: v >= 0, ">= 0")
+
+
+def _float_arg(name: str, unit: str, ok, allowed: str):
     def conv(text: str) -> float:
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number of seconds, got {text!r}") from None
-        if not math.isfinite(v) or v <= 0:
-            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{name} must be a number [{unit}], got {text!r}") from None
+        if not math.isfinite(v) or not ok(v):
+            raise argparse.ArgumentTypeError(f"{name} must be {allowed} [{unit}], got {text!r}")
         return v
     return conv
+
+
+def check_output_path(flag: str, path: str | os.PathLike) -> None:
+    """Raise UsageError (one line) unless ``path`` can be written: its directory exists, and it
+    is not itself a directory. Call before the work that produces the file starts."""
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"{flag} {path}: directory {parent} does not exist")
+    if path.is_dir():
+        raise UsageError(f"{flag} {path}: is a directory, expected a file path")
 
 
 def _jsonable(obj):

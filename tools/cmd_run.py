@@ -17,6 +17,9 @@ def add_arguments(p) -> None:
                    help="show a progress bar even when stderr is not a terminal")
     p.add_argument("--no-progress", dest="progress", action="store_false",
                    help="no progress bar (default: shown when stderr is a terminal)")
+    p.add_argument("--sensor-log", metavar="FILE",
+                   help="write what the robot read and commanded, each tick (t, force, y_t, u; CSV, "
+                        "faults included)")
     from yoyo.tools.rerun_cli import add_arguments as add_rerun_arguments
 
     add_rerun_arguments(p)
@@ -42,8 +45,16 @@ def run(args, cfg: Config) -> dict:
     from yoyo.tools.closed_loop import run_closed_loop
     from yoyo.tools.rerun_cli import finish_run, start_run
 
+    hooks = []
+    if args.sensor_log:
+        from yoyo.tools.cli import check_output_path
+        from yoyo.tools.runlogs import SensorLogger
+
+        check_output_path("--sensor-log", args.sensor_log)
+        hooks.append(SensorLogger(args.sensor_log))
     logger = start_run(args, cfg, "run")
-    res = run_closed_loop(cfg, args.duration, plant=args.plant, progress=args.progress, logger=logger)
+    res = run_closed_loop(cfg, args.duration, plant=args.plant, progress=args.progress, logger=logger,
+                          hooks=hooks)
     print_summary(res)
     finish_run(logger, res)
     res["exit_code"] = 0 if res["status"] == "ok" else 1

@@ -7,7 +7,7 @@ import os
 import numpy as np
 
 from yoyo.config import Config
-from yoyo.tools.cli import UsageError, positive_float, write_atomic
+from yoyo.tools.cli import UsageError, check_output_path, nonnegative_float, positive_float, write_atomic
 
 HELP = "open-loop run (hand held fixed) of the analytic model or the MuJoCo plant"
 
@@ -21,6 +21,18 @@ def add_arguments(p) -> None:
                    help="analytic integrator: rk4 or a solve_ivp method (default: rk4 with theta_s "
                         "held, Radau with theta_s free)")
     p.add_argument("--csv", metavar="PATH", help="also write the sampled trajectory as CSV")
+    g = p.add_argument_group("logs for yoyo identify")
+    g.add_argument("--hold", type=nonnegative_float("--hold"), default=0.0, metavar="S",
+                   help="the yo-yo hangs fully wound at rest, held, for S s before the release "
+                        "(the logs and the JSON times then count from the start of the hold)")
+    g.add_argument("--sensor-log", metavar="FILE",
+                   help="write the force sensor as the robot sees it (t, force, y_t, u; CSV)")
+    g.add_argument("--mocap-log", metavar="FILE",
+                   help="write motion capture of the yo-yo centre (t, y, x; CSV)")
+    g.add_argument("--mocap-rate", type=positive_float("--mocap-rate", "Hz"), default=60.0,
+                   metavar="HZ", help="motion-capture frame rate [Hz] (default 60)")
+    g.add_argument("--mocap-noise", type=nonnegative_float("--mocap-noise", "m"), default=0.0,
+                   metavar="M", help="motion-capture noise, standard deviation [m] (default 0)")
     from yoyo.tools.rerun_cli import add_arguments as add_rerun_arguments
 
     add_rerun_arguments(p)
@@ -57,9 +69,30 @@ def print_summary(result: dict) -> None:
               + ("" if k >= len(a) or a[k]["climb"] is None else f"{a[k]['climb']:>11.4f}"))
 
 
+def _write_logs(args, cfg: Config, t, tension, x, y) -> None:
+    from yoyo.tools.runlogs import write_logs
+
+    write_logs(cfg, t, tension, x, y, args.hold, sensor_path=args.sensor_log,
+               mocap_path=args.mocap_log, mocap_rate=args.mocap_rate, mocap_noise=args.mocap_noise)
+
+
+def _shift(result: dict, hold: float) -> None:
+    """Event times from the start of the hold (the release at ``hold``)."""
+    result["release_time"] = hold
+    for key in ("bottoms", "apexes", "switches"):
+        for ev in result.get(key, []):
+            ev["t"] += hold
+
+
 def run(args, cfg: Config) -> dict:
     if getattr(args, "render", False):
         raise UsageError("--render: only `yoyo run` records the camera (simulate logs samples)")
+    for flag in ("sensor_log", "mocap_log", "csv"):
+        if getattr(args, flag):
+            check_output_path(f"--{flag.replace('_', '-')}", getattr(args, flag))
+    if args.sensor_log and cfg.sensor.rate > 1000.0 and args.plant == "mujoco":
+        raise UsageError(f"--sensor-log: sensor.rate {cfg.sensor.rate:g} Hz is above the MuJoCo "
+                         "plant's 1 kHz recording rate, allowed <= 1000")
     if args.plant == "mujoco":
         if args.method:
             raise UsageError("--method applies to --plant analytic only")
@@ -67,7 +100,10 @@ def run(args, cfg: Config) -> dict:
         from yoyo.twin.simulate import simulate_plant
 
         csv_path, scratch = simulate_csv_path(args)
-        result = simulate_plant(cfg, args.duration, csv_path=csv_path)
+        samples = {}
+        result = simulate_plant(cfg, args.duration, csv_path=csv_path, samples_out=samples)
+        if args.sensor_log or args.mocap_log:
+            _write_logs(args, cfg, samples["t"], samples["tension"], samples["x"], samples["y"])
         try:
             log_simulate(args, cfg, result, csv_path=csv_path)
         finally:
@@ -89,10 +125,14 @@ def run(args, cfg: Config) -> dict:
         }
         if args.csv:
             write_atomic(args.csv, trajectory_csv(tr))
+        if args.sensor_log or args.mocap_log:
+            _write_logs(args, cfg, tr.t, tr.tension, tr.centre[:, 0], tr.centre[:, 1])
         from yoyo.tools.rerun_cli import log_simulate
 
         log_simulate(args, cfg, result, model=model, trajectory=tr)
     result["duration"] = args.duration
+    if args.hold:
+        _shift(result, args.hold)
     print_summary(result)
     if result.get("rrd"):
         print(f"Rerun recording: {result['rrd']}  (open it with: rerun {result['rrd']})")

@@ -96,11 +96,16 @@ def effects_summary(plant: MujocoPlant, s: dict) -> dict:
     }
 
 
-def simulate_plant(cfg: Config, duration: float, csv_path=None) -> dict:
-    """Open-loop run of the MuJoCo plant (hand clamped at hand.y0) in the DESIGN §5 JSON contract."""
+def simulate_plant(cfg: Config, duration: float, csv_path=None, samples_out: dict | None = None) -> dict:
+    """Open-loop run of the MuJoCo plant (hand clamped at hand.y0) in the DESIGN §5 JSON contract.
+
+    ``samples_out``, if given, receives the recorded samples (:data:`CSV_COLUMNS`, SI; ``y`` is
+    the centre's height, ``z`` out of the plane)."""
     plant, rec = run_plant(cfg, duration)
     plant.events.finish()
     s = rec["samples"]
+    if samples_out is not None:
+        samples_out.update(s)
     result = {
         "plant": "mujoco",
         "duration": duration,
