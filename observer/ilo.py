@@ -31,8 +31,9 @@ What the paper leaves open, decided here:
 - **Gating / re-synchronisation.** If |θ innovation| > ``observer.gate`` (default π/2: the
   model is more than a quarter turn off, outside the transition) the event is either *rejected*
   as spurious (when it comes less than half an expected interval after the last accepted one)
-  or the phase machine is *re-synchronised*: θ̂ = θ_b + π/2 with the speed the pulse peak gives
-  (or, without one, the model's own energy: :meth:`ImpulsiveLuenbergerObserver.resync_speed`) and
+  or the phase machine is *re-synchronised*: θ̂ = θ_b + π/2 with the model's own speed when it is
+  within half a turn of its bottom, else the speed the pulse peak gives
+  (:meth:`ImpulsiveLuenbergerObserver.resync_speed`), and
   the sign the alternation of bottoms predicts (counting the half cycles since the last accepted
   bottom, so that missed bottoms do not flip it); Φ restarts.
 - **Missed event.** Nothing special: the model runs on through its own bottom, Φ keeps
@@ -161,6 +162,7 @@ class ImpulsiveLuenbergerObserver:
         self.updates: list[ObserverUpdate] = []
         self._last_event_t: float | None = None
         self._last_direction = 0.0
+        self._half_cycle: float | None = None     # last interval between corrected bottoms [s]
 
     # -- propagation (observer.propagator: compiled model, incremental Φ) -----------------------
 
@@ -308,8 +310,8 @@ class ImpulsiveLuenbergerObserver:
                 upd.status = "rejected"
                 return zb
             upd.status = "resync"
-            direction = self._direction_after(t_event, expected, zb[1])
-            return np.array([self.theta_bottom, direction * self.resync_speed(peak_tension)]
+            direction = self._direction_after(t_event, zb[1])
+            return np.array([self.theta_bottom, direction * self.resync_speed(innov[0], zb[1], peak_tension)]
                             + list(zb[2:]))
         Phi_b = self.Phi[np.ix_(self.block, self.block)]
         try:
@@ -335,23 +337,35 @@ class ImpulsiveLuenbergerObserver:
         # a function of θ alone
         if self._last_event_t is not None and upd.status == "corrected":
             self.prop.partition = max(upd.interval, 0.05) / self.partitions
+            self._half_cycle = upd.interval
         self._last_event_t = upd.t_event
         self._last_direction = math.copysign(1.0, self.x[4])
         self.prop.restart()
 
-    def _direction_after(self, t_event: float, expected: float, theta_dot: float) -> float:
+    def _direction_after(self, t_event: float, theta_dot: float) -> float:
         """The sign of θ̇ at a bottom at t_event: bottoms alternate in direction, so it flips once
-        per half cycle of length ``expected`` [s] since the last accepted bottom (missed bottoms
-        counted in); the model's own sign when there was none."""
+        per half cycle since the last accepted bottom — counted with the last interval between
+        two corrected bottoms (so that missed bottoms are counted in), or taken as one before
+        such an interval was measured; the model's own sign when there was no bottom yet."""
         if not self._last_direction or self._last_event_t is None:
             return math.copysign(1.0, theta_dot)
-        half_cycles = max(1, round((t_event - self._last_event_t) / expected))
+        half_cycles = 1
+        if self._half_cycle is not None:
+            half_cycles = max(1, round((t_event - self._last_event_t) / self._half_cycle))
         return self._last_direction * (-1.0) ** half_cycles
 
-    def resync_speed(self, peak_tension: float | None) -> float:
-        """|θ̇| [rad/s] to re-synchronise with: from the pulse peak by the closed form
-        T = m (g + r θ̇²) of the mid-transition tension, else (no usable peak) the model's
-        energy (:meth:`bottom_speed`)."""
+    def resync_speed(self, innovation: float, theta_dot: float, peak_tension: float | None) -> float:
+        """|θ̇| [rad/s] to re-synchronise with.
+
+        Within half a turn of its bottom (|innovation| <= π) the model is in or next to its own
+        transition and its |θ̇| is kept: it is the speed that reproduces the bottom timing with
+        the parameters the model believes, right or wrong. Further off (e.g. after missed
+        bottoms) the model's speed says nothing about the bottom: the pulse peak gives it by the
+        closed form T = m (g + r θ̇²) of the mid-transition tension, or, without a usable peak,
+        the model's energy does (:meth:`bottom_speed`).
+        """
+        if abs(innovation) <= math.pi:
+            return abs(float(theta_dot))
         p = self.params
         if peak_tension is not None and peak_tension / p.m - p.g > 0.0:
             return math.sqrt((peak_tension / p.m - p.g) / p.r)
