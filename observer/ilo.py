@@ -36,8 +36,10 @@ What the paper leaves open, decided here:
   (:meth:`ImpulsiveLuenbergerObserver.resync_speed`), and
   the sign the alternation of bottoms predicts (counting the half cycles since the last accepted
   bottom, so that missed bottoms do not flip it); Φ restarts.
-- **Missed event.** Nothing special: the model runs on through its own bottom, Φ keeps
-  accumulating, and the next event corrects over the longer interval.
+- **Missed event.** The model runs on through its own bottom; the next event comes about two
+  (or more) half cycles after the last one, counted with the last measured interval, and the
+  observer re-synchronises there instead of correcting with Φ over the long interval, where the
+  linearisation does not hold.
 """
 
 from __future__ import annotations
@@ -303,9 +305,11 @@ class ImpulsiveLuenbergerObserver:
                          peak_tension: float | None) -> np.ndarray:
         """The gated correction of the (θ, θ̇[, ρ]) block: Eq. (10), a re-synchronisation, or
         none (``upd.status`` says which)."""
-        if abs(innov[0]) > self.gate:
+        t_event = upd.t_event
+        if abs(innov[0]) > self.gate or self._half_cycles_since(t_event) > 1:
+            # a quarter turn off, or bottoms were missed since the last one: the linearisation
+            # over the interval does not hold, re-synchronise (unless it came too soon)
             expected = self.prop.partition * self.partitions
-            t_event = upd.t_event
             if self._last_event_t is not None and t_event - self._last_event_t < 0.5 * expected:
                 upd.status = "rejected"
                 return zb
@@ -336,8 +340,10 @@ class ImpulsiveLuenbergerObserver:
         # the corrected state may sit on the other side of a phase boundary: fine, the phase is
         # a function of θ alone
         if self._last_event_t is not None and upd.status == "corrected":
-            self.prop.partition = max(upd.interval, 0.05) / self.partitions
-            self._half_cycle = upd.interval
+            # the interval may span missed bottoms: count them with the last half cycle
+            n = max(1, round(upd.interval / self._half_cycle)) if self._half_cycle else 1
+            self._half_cycle = upd.interval / n
+            self.prop.partition = max(self._half_cycle, 0.05) / self.partitions
         self._last_event_t = upd.t_event
         self._last_direction = math.copysign(1.0, self.x[4])
         self.prop.restart()
@@ -349,10 +355,14 @@ class ImpulsiveLuenbergerObserver:
         such an interval was measured; the model's own sign when there was no bottom yet."""
         if not self._last_direction or self._last_event_t is None:
             return math.copysign(1.0, theta_dot)
-        half_cycles = 1
-        if self._half_cycle is not None:
-            half_cycles = max(1, round((t_event - self._last_event_t) / self._half_cycle))
-        return self._last_direction * (-1.0) ** half_cycles
+        return self._last_direction * (-1.0) ** self._half_cycles_since(t_event)
+
+    def _half_cycles_since(self, t_event: float) -> int:
+        """Half cycles since the last accepted bottom, by the last interval between corrected
+        bottoms (1 before one was measured, or with no bottom yet)."""
+        if self._half_cycle is None or self._last_event_t is None:
+            return 1
+        return max(1, round((t_event - self._last_event_t) / self._half_cycle))
 
     def resync_speed(self, innovation: float, theta_dot: float, peak_tension: float | None) -> float:
         """|θ̇| [rad/s] to re-synchronise with.

@@ -142,13 +142,13 @@ def _run(*overrides, duration=6.0):
 
 def test_missed_bottoms_in_the_loop_remove_events():
     base = _run()
-    missed = _run("faults.missed_bottoms=0.5", "run.max_silence=5")
+    missed = _run("faults.missed_bottoms=0.5")
     hidden = missed.records
     n_base = sum(r["status"] != "rejected" for r in base.records)
     n_miss = sum(r["status"] != "rejected" for r in hidden)
     assert n_miss < n_base - 1
     # same seed, same bits; another seed, other draws
-    again = _run("faults.missed_bottoms=0.5", "run.max_silence=5")
+    again = _run("faults.missed_bottoms=0.5")
     assert [r["t_event"] for r in again.records] == [r["t_event"] for r in hidden]
 
 

@@ -96,9 +96,8 @@ def test_observer_resynchronises_after_three_missed_bottoms():
     """The 7th-9th bottoms never reach the sensor (a fault hook on what the robot reads): the next
     real pulse comes ~4 half cycles after the last accepted one, a quarter turn or more from the
     model's bottom, so the observer re-synchronises (direction from the count of half cycles,
-    speed from the pulse peak) and is back within the nominal few percent two bottoms later.
-    run.max_silence is raised so the 3.2 s without a bottom does not end the run."""
-    cfg = load_config(overrides=["run.max_silence=6"])
+    speed from the pulse peak) and is back within the nominal few percent two bottoms later."""
+    cfg = load_config()
     loop = ClosedLoop.from_config(cfg, "mujoco")
     miss = MissedBottoms(cfg, pattern=lambda k: k in (6, 7, 8))
     res = loop.run(16.0, hooks=[miss]).to_json()
@@ -116,3 +115,17 @@ def test_observer_resynchronises_after_three_missed_bottoms():
     errs = np.abs([x["theta_dot_error"] for x in after[3:] if x.get("theta_dot_error") is not None])
     assert errs.size >= 5 and errs.max() < 0.035
     assert all(x["status"] == "corrected" for x in after[1:])
+
+
+def test_stop_rules_dead_yoyo_and_blind_robot():
+    """Open loop (no pull) the analytic yo-yo with strong spin friction dies at the bottom: no
+    true bottom completes any more and the run ends as lost by run.max_silence; a robot whose
+    sensor shows nothing (every bottom missed) ends by run.max_blind while the yo-yo lives."""
+    dead = ClosedLoop.from_config(load_config(overrides=[
+        "run.control=false", "yoyo.e=0.01", "model.params.e=0.01", "run.max_silence=1.5"]),
+        "analytic").run(20.0)
+    assert dead.status == "lost" and "died" in dead.reason
+    blind = ClosedLoop.from_config(load_config(overrides=[
+        "faults.missed_bottoms=1.0", "run.max_blind=2.5"]), "analytic").run(20.0)
+    assert blind.status == "lost" and "run.max_blind" in blind.reason
+    assert len(blind.truth_bottoms) >= 2                  # the yo-yo itself was still going

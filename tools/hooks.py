@@ -56,20 +56,28 @@ class Hook:
 
 
 class StopRules(Hook):
-    """The trick is lost when the yo-yo winds up fully on the right (it hit the hand; ground
-    truth) or when the robot has accepted no bottom for ``run.max_silence`` s."""
+    """The trick is lost when the yo-yo winds up fully on the right (it hit the hand), when it
+    has passed no bottom for ``run.max_silence`` s (it died; both ground truth), or when the robot
+    has accepted no bottom for ``run.max_blind`` s (it lost the yo-yo)."""
 
     def __init__(self, cfg: Config):
         self.max_silence = cfg.run.max_silence
+        self.max_blind = cfg.run.max_blind
 
     def after_step(self, loop) -> None:
         plant = loop.plant
         if plant.phase() == Phase.RIGHT and plant.theta() <= 0.0:
             raise StopRun("lost", "the yo-yo wound up fully on the right and hit the hand")
         t = plant.time
-        if t - loop.robot.last_event_t > self.max_silence and t > self.max_silence:
-            raise StopRun("lost", f"no bottom for {self.max_silence:g} s (run.max_silence): the "
-                                  "yo-yo died or the detector lost it")
+        if t > self.max_silence:
+            bottoms = plant.events.bottoms
+            last = bottoms[-1]["t"] if bottoms else 0.0
+            if t - last > self.max_silence:
+                raise StopRun("lost", f"the yo-yo passed no bottom for {self.max_silence:g} s "
+                                      "(run.max_silence): it died")
+        if t > self.max_blind and t - loop.robot.last_event_t > self.max_blind:
+            raise StopRun("lost", f"the robot accepted no bottom for {self.max_blind:g} s "
+                                  "(run.max_blind): it lost the yo-yo")
 
 
 class Progress(Hook):

@@ -369,8 +369,11 @@ class RunConfig:
     throw_speed: float = _check(_range(0.0, 200.0), 0.0,
                                 "spin rate at release from the fully wound state [rad/s]")
     max_silence: float = _check(_range(0.1, 1e6), 3.0,
-                                "the trick counts as lost when no bottom was accepted for this "
-                                "long (and the run is older than this) [s]")
+                                "the trick counts as lost when the yo-yo (ground truth) has "
+                                "passed no bottom for this long: it died [s]")
+    max_blind: float = _check(_range(0.1, 1e6), 10.0,
+                              "... or when the robot has accepted no bottom event for this long: "
+                              "it lost the yo-yo [s]")
 
 
 def _times(key: str, value: Any) -> tuple:
