@@ -83,8 +83,13 @@ class Robot:
     def act(self, t: float) -> float:
         """The hand force for [t, t + dt) [N]; the observer propagates to t + dt with it."""
         obs = self.observer
-        u_cmd = (self.controller.force(obs.theta, obs.theta_dot, obs.phase, t, self.detector.onset)
-                 if self._control_on else 0.0)
+        if self._control_on:
+            x = obs.x
+            th = x.item(0)
+            u_cmd = self.controller.force(th, x.item(4), obs.model.spool.phase(th), t,
+                                          self.detector.onset)
+        else:
+            u_cmd = 0.0
         self.command += (u_cmd - self.command) * self._lag       # the actuator's first-order lag
         obs.step(t + self.dt, self.command)
         return self.command

@@ -99,7 +99,7 @@ class ObserverUpdate:
         return {k: v for k, v in self.__dict__.items()}
 
 
-@dataclass
+@dataclass(slots=True)
 class _Tick:
     t: float
     x: np.ndarray

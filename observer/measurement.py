@@ -45,6 +45,7 @@ class SignalPath:
         self.lowpass = sensor_cfg.lowpass
         self.delay_samples = int(round(sensor_cfg.delay * sensor_cfg.rate))
         self._a = 1.0 - math.exp(-2.0 * math.pi * self.lowpass * self.period) if self.lowpass else 1.0
+        self._plain = not self.lowpass and not self.delay_samples     # sampling only
         self.reset()
 
     def reset(self) -> None:
@@ -78,9 +79,13 @@ class SignalPath:
 
     def update(self, t: float, value: float) -> float:
         """Sample ``value`` if a sample is due at t; return the held output."""
-        if self.due(t):
-            self.push(value)
-        return self.output
+        if t + 1e-12 < self._next:
+            return self.output
+        self._next = (math.floor(t / self.period + 1e-9) + 1) * self.period
+        if self._plain:
+            self.output = value
+            return value
+        return self.push(value)
 
 
 class HandCompensation:
@@ -143,6 +148,10 @@ class PulsePairing:
 
     def due(self, t: float) -> list[tuple[dict, dict | None]]:
         """The (real event, its model event or None) pairs ready at time t [s], oldest first."""
+        if not self.real:
+            if self.model and t - self.model[0]["t"] >= 2 * self.window:
+                self.model[:] = [m for m in self.model if t - m["t"] < 2 * self.window]
+            return []
         ready = []
         for ev in list(self.real):
             match = min(self.model, key=lambda m: abs(m["t"] - ev["t"]), default=None)

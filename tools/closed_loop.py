@@ -74,7 +74,7 @@ class ClosedLoop:
         self.dt = 1.0 / cfg.run.control_rate
         self.n_substeps = control_substeps(self.dt, plant.timestep)
         self.dt = self.n_substeps * plant.timestep
-        self.hooks: list[Hook] = list(hooks)
+        self.hooks = hooks
         self.reading: Reading | None = None     # what the robot read last (after faults)
         self.sent = 0.0                         # the force that reached the plant last [N]
         plant.reset(theta_dot=cfg.run.throw_speed)
@@ -86,26 +86,42 @@ class ClosedLoop:
         dt = control_substeps(1.0 / cfg.run.control_rate, p.timestep) * p.timestep
         return cls(p, Robot(cfg, dt), cfg, list(fault_hooks(cfg, dt)) + list(hooks))
 
+    @property
+    def hooks(self) -> list[Hook]:
+        return self._hooks
+
+    @hooks.setter
+    def hooks(self, hooks) -> None:
+        # per stage, only the hooks that do something there (the base Hook's methods are no-ops)
+        self._hooks = list(hooks)
+        self._on = {name: [getattr(h, name) for h in self._hooks
+                           if getattr(type(h), name) is not getattr(Hook, name)]
+                    for name in ("command", "reading", "event", "after_step")}
+
     def step(self) -> list[dict]:
-        """One control tick; returns the bottom events the robot handled in it."""
-        plant, hooks = self.plant, self.hooks
+        """One control tick; returns the bottom events the robot handled in it.
+
+        (Stepping by hand, wrap the loop in ``threadpoolctl.threadpool_limits(1, "blas")`` as
+        :meth:`run` does: a multithreaded BLAS makes the observer's 4x4 algebra ~10x slower.)
+        """
+        plant, on = self.plant, self._on
         t = plant.time
         u = self.robot.act(t)
-        for h in hooks:
-            u = h.command(self, t, u)
+        for f in on["command"]:
+            u = f(self, t, u)
         self.sent = u
         plant.set_hand_force(u)
         plant.step(self.n_substeps)
         r = plant.read()
-        for h in hooks:
-            r = h.reading(self, r)
+        for f in on["reading"]:
+            r = f(self, r)
         self.reading = r
         records = self.robot.sense(r)
         for rec in records:
-            for h in hooks:
-                h.event(self, rec)
-        for h in hooks:
-            h.after_step(self)
+            for f in on["event"]:
+                f(self, rec)
+        for f in on["after_step"]:
+            f(self)
         return records
 
     def run(self, duration: float, hooks: Iterable[Hook] = (), stop_rules: bool = True) -> RunResult:

@@ -66,7 +66,7 @@ class StopRules(Hook):
 
     def after_step(self, loop) -> None:
         plant = loop.plant
-        if plant.phase() == Phase.RIGHT and plant.theta() <= 0.0:
+        if plant.theta() <= 0.0 and plant.phase() == Phase.RIGHT:
             raise StopRun("lost", "the yo-yo wound up fully on the right and hit the hand")
         t = plant.time
         if t > self.max_silence:
