@@ -56,7 +56,13 @@ from yoyo.observer.linearize import state_indices
 from yoyo.observer.model import Phase, YoyoModel
 from yoyo.observer.propagator import Propagator
 
-__all__ = ["ImpulsiveLuenbergerObserver", "ObserverUpdate", "observer_gain"]
+__all__ = ["ImpulsiveLuenbergerObserver", "ObserverUpdate", "observer_gain", "SPEED_PLAUSIBLE"]
+
+#: A model whose |θ̇| at a bottom is below this fraction of the speed the pulse peak gives
+#: (m (g + r θ̇²)) is implausible and re-synchronised: the peak speed's own error on the full
+#: plant is a few percent, so only a model far off (e.g. one left sitting near its bottom, where
+#: the θ innovation is small whatever the speed) trips it.
+SPEED_PLAUSIBLE = 0.5
 
 
 def observer_gain(Phi: np.ndarray, C: np.ndarray, poles) -> np.ndarray:
@@ -306,9 +312,13 @@ class ImpulsiveLuenbergerObserver:
         """The gated correction of the (θ, θ̇[, ρ]) block: Eq. (10), a re-synchronisation, or
         none (``upd.status`` says which)."""
         t_event = upd.t_event
-        if abs(innov[0]) > self.gate or self._half_cycles_since(t_event) > 1:
-            # a quarter turn off, or bottoms were missed since the last one: the linearisation
-            # over the interval does not hold, re-synchronise (unless it came too soon)
+        peak_speed = self.peak_speed(peak_tension)
+        implausible = peak_speed is not None and abs(zb[1]) < SPEED_PLAUSIBLE * peak_speed
+        if abs(innov[0]) > self.gate or self._half_cycles_since(t_event) > 1 or implausible:
+            # a quarter turn off, bottoms missed since the last one (the linearisation over the
+            # interval does not hold), or a model far too slow for the pulse it should make (it
+            # sits near its bottom, where a small θ innovation says nothing): re-synchronise
+            # (unless it came too soon)
             expected = self.prop.partition * self.partitions
             if self._last_event_t is not None and t_event - self._last_event_t < 0.5 * expected:
                 upd.status = "rejected"
@@ -368,18 +378,25 @@ class ImpulsiveLuenbergerObserver:
         """|θ̇| [rad/s] to re-synchronise with.
 
         Within half a turn of its bottom (|innovation| <= π) the model is in or next to its own
-        transition and its |θ̇| is kept: it is the speed that reproduces the bottom timing with
-        the parameters the model believes, right or wrong. Further off (e.g. after missed
+        transition and its |θ̇| is kept, unless it is below :data:`SPEED_PLAUSIBLE` of what the
+        pulse peak says: it is the speed that reproduces the bottom timing with the parameters
+        the model believes, right or wrong. Further off (e.g. after missed
         bottoms) the model's speed says nothing about the bottom: the pulse peak gives it by the
         closed form T = m (g + r θ̇²) of the mid-transition tension, or, without a usable peak,
         the model's energy does (:meth:`bottom_speed`).
         """
-        if abs(innovation) <= math.pi:
+        peak_speed = self.peak_speed(peak_tension)
+        near = abs(innovation) <= math.pi
+        if near and (peak_speed is None or abs(theta_dot) >= SPEED_PLAUSIBLE * peak_speed):
             return abs(float(theta_dot))
+        return peak_speed if peak_speed is not None else self.bottom_speed()
+
+    def peak_speed(self, peak_tension: float | None) -> float | None:
+        """|θ̇| [rad/s] from a pulse peak by T = m (g + r θ̇²) (None without a usable peak)."""
         p = self.params
         if peak_tension is not None and peak_tension / p.m - p.g > 0.0:
             return math.sqrt((peak_tension / p.m - p.g) / p.r)
-        return self.bottom_speed()
+        return None
 
     def bottom_speed(self) -> float:
         """|θ̇| [rad/s] the virtual yo-yo would have at its bottom with its current mechanical
