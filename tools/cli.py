@@ -29,6 +29,7 @@ SUBCOMMANDS = {
     "bench": "yoyo.tools.bench",
     "config": "yoyo.tools.cmd_config",
     "verify-model": "yoyo.tools.cmd_verify",
+    "campaign": "yoyo.tools.campaign.cli",
 }
 
 

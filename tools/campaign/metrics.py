@@ -1,0 +1,81 @@
+"""The per-scenario metrics of a campaign: one function of the closed-loop result dict.
+
+:func:`scenario_metrics` is the only place a stored number is computed, so a scenario re-run by
+``yoyo campaign replay`` gives the identical row. Every value is a Python ``int``, ``float``,
+``str`` or ``None`` (SQLite and JSON types).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["METRIC_COLUMNS", "N_SKIP_ERROR", "scenario_metrics"]
+
+#: Bottoms skipped before the θ̇ error statistics (the observer's transient), as in
+#: :func:`yoyo.tools.closed_loop.summarize` ("after the 3rd event").
+N_SKIP_ERROR = 3
+
+#: (column, SQL type, description with unit) of every metric, in table order.
+METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
+    ("status", "TEXT", "ok | lost | plant-error (closed loop), failed (the scenario raised)"),
+    ("reason", "TEXT", "why the run ended early, or the one-line error of a failed scenario"),
+    ("bounces", "INTEGER", "bottoms the robot detected and used"),
+    ("t_loss", "REAL", "not ok: time of the last bottom the robot detected, i.e. how long the "
+                       "trick was held [s] (0 if none); null when ok"),
+    ("climb_mean_after_10", "REAL", "mean climb of the apexes after the 10th bottom [m]"),
+    ("climb_spread_after_10", "REAL", "max |climb / mean - 1| after the 10th bottom [-]"),
+    ("theta_dot_error_max", "REAL", "max |relative θ̇ estimation error| at the bottoms after the 3rd [-]"),
+    ("theta_dot_error_mean", "REAL", "mean |relative θ̇ error| after the 3rd bottom [-]"),
+    ("theta_dot_error_rms", "REAL", "rms relative θ̇ error after the 3rd bottom [-]"),
+    ("theta_dot_error_bias", "REAL", "mean signed relative θ̇ error (estimate - true) after the 3rd [-]"),
+    ("rejected_events", "INTEGER", "bottom events the observer's gate rejected"),
+    ("self_induced_events", "INTEGER", "pulses the robot attributed to its own hand"),
+    ("final_V", "REAL", "V at the last used bottom [J^2, or - with control.xi=deficit]"),
+)
+
+
+def _float(v) -> float | None:
+    if v is None:
+        return None
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def scenario_metrics(result: dict) -> dict:
+    """The campaign metrics of one closed-loop run.
+
+    Parameters
+    ----------
+    result : dict
+        What :func:`yoyo.tools.closed_loop.run_closed_loop` returns (``status``, ``reason``,
+        ``bottoms``, ``rejected_events``, ``self_induced_events``, ``summary``).
+
+    Returns
+    -------
+    dict
+        One value per :data:`METRIC_COLUMNS` name (``wall_time`` is the caller's). The θ̇ errors
+        are the bottoms' ``theta_dot_error`` ((estimate - true) / |true|) from the 4th bottom
+        on, where the plant's own bottom was matched; None when there is none.
+    """
+    s = result["summary"]
+    bottoms = result["bottoms"]
+    err = np.array([b["theta_dot_error"] for b in bottoms[N_SKIP_ERROR:]
+                    if b.get("theta_dot_error") is not None], dtype=float)
+    ok = result["status"] == "ok"
+    return {
+        "status": str(result["status"]),
+        "reason": str(result.get("reason") or ""),
+        "bounces": int(s["bounces"]),
+        "t_loss": None if ok else (float(bottoms[-1]["t"]) if bottoms else 0.0),
+        "climb_mean_after_10": _float(s.get("climb_mean_after_10")),
+        "climb_spread_after_10": _float(s.get("climb_spread_after_10")),
+        "theta_dot_error_max": _float(np.max(np.abs(err))) if err.size else None,
+        "theta_dot_error_mean": _float(np.mean(np.abs(err))) if err.size else None,
+        "theta_dot_error_rms": _float(np.sqrt(np.mean(err * err))) if err.size else None,
+        "theta_dot_error_bias": _float(np.mean(err)) if err.size else None,
+        "rejected_events": int(result.get("rejected_events", 0)),
+        "self_induced_events": int(result.get("self_induced_events", 0)),
+        "final_V": _float(s.get("final_V")),
+    }
