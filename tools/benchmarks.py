@@ -200,6 +200,7 @@ BENCHES: list[Callable[[Config, int], dict] | str] = [
     "yoyo.twin.bench:bench_plant",                  # twin_vs_bare_mj_step (issue 3)
     "yoyo.tools.bench_loop:bench_closed_loop",      # closed_loop_vs_plant (issue 4)
     "yoyo.tools.rerun_log:bench_rerun_logging",     # rerun_logging_slowdown (issue 5)
+    "yoyo.tools.campaign.bench:bench_campaign",     # campaign_parallel_efficiency (issue 9)
 ]
 
 

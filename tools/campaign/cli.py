@@ -18,7 +18,6 @@ import argparse
 import csv
 import io
 import math
-import os
 from pathlib import Path
 
 from yoyo.config import Config
@@ -59,10 +58,11 @@ def add_arguments(p) -> None:
                    "sensor-faults) or a path to a spec .yaml")
     r.add_argument("--out", required=True, metavar="DIR", help="campaign directory (created)")
     r.add_argument("--workers", type=_workers, default=None, metavar="N",
-                   help="parallel workers (default: one per core; with --ray: local Ray CPUs)")
+                   help="parallel workers (default: one per core; with --ray local: its CPUs)")
     r.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
-                   help="run on Ray: the cluster at ADDRESS, else RAY_ADDRESS, else a local "
-                        "instance (pip install 'yoyo-twin[ray]')")
+                   help="run on Ray (pip install 'yoyo-twin[ray]'): the cluster at ADDRESS; "
+                        "'local': a new private local instance; no ADDRESS: as ray.init() finds "
+                        "it (RAY_ADDRESS, the latest `ray start` cluster here, else local)")
     r.add_argument("--retry-failed", action="store_true", help="also re-run scenarios stored as failed")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     s = sub.add_parser("status", help="how much of a campaign is done")
@@ -187,8 +187,6 @@ def _report(args) -> dict:
 def _replay(args) -> dict:
     from yoyo.tools.campaign.replay import replay
 
-    if getattr(args, "rrd", None) is None and not args.no_rerun:
-        args.rrd = os.path.join(args.dir, f"replay-{args.scenario_id}.rrd")
     with _open(args.dir) as store:
         res = replay(store, args.scenario_id, args)
     return res

@@ -28,7 +28,8 @@ from yoyo.tools.campaign.metrics import scenario_metrics
 from yoyo.tools.campaign.spec import CampaignSpec, code_version, plan
 from yoyo.tools.campaign.store import Store
 
-__all__ = ["run_scenario", "run_campaign", "execute", "CampaignError", "open_campaign", "RunOptions"]
+__all__ = ["run_scenario", "run_campaign", "execute", "start_forkserver", "CampaignError", "open_campaign",
+           "RunOptions"]
 
 #: Modules the forkserver imports once before forking workers.
 PRELOAD = ["yoyo.tools.campaign.engine", "yoyo.tools.closed_loop"]
@@ -41,6 +42,28 @@ def one_line(exc: BaseException, limit: int = 500) -> str:
     """``Type: message`` on one line, at most ``limit`` characters."""
     text = " ".join(f"{type(exc).__name__}: {exc}".split())
     return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _watch_driver(driver_pid: int, period: float = 0.5) -> None:
+    """Pool worker start: exit as soon as the driver process is gone.
+
+    A worker of a killed driver would otherwise wait on its task queue forever (the fork server
+    exits with the driver, so the worker's parent changes; a dead driver also fails
+    ``kill(pid, 0)`` once reaped)."""
+    import threading
+
+    ppid = os.getppid()
+
+    def watch():
+        while True:
+            time.sleep(period)
+            try:
+                os.kill(driver_pid, 0)
+            except ProcessLookupError:
+                os._exit(70)
+            if os.getppid() != ppid:
+                os._exit(70)
+    threading.Thread(target=watch, name="yoyo-campaign-watchdog", daemon=True).start()
 
 
 def run_scenario(task: dict) -> dict:
@@ -131,8 +154,20 @@ def _pool_context():
     return ctx
 
 
+def start_forkserver() -> float:
+    """Start the pool's fork server now (it imports :data:`PRELOAD` once); returns the seconds
+    it took (0 if it was running). A campaign pays this once, at its first pool."""
+    from multiprocessing import forkserver
+
+    _pool_context()
+    t0 = time.perf_counter()
+    forkserver.ensure_running()
+    return time.perf_counter() - t0
+
+
 def _local_rows(tasks: list[dict], workers: int):
-    with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context()) as ex:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(),
+                             initializer=_watch_driver, initargs=(os.getpid(),)) as ex:
         todo = iter(tasks)
         running = set()
         try:
@@ -155,16 +190,21 @@ def _local_rows(tasks: list[dict], workers: int):
             raise
 
 
+#: Object store of a private local Ray instance [bytes] (rows are small; Ray's minimum is 75 MB).
+RAY_LOCAL_OBJECT_STORE = 100 * 1024 * 1024
+
+
 def _ray_rows(tasks: list[dict], workers: int | None, address: str | None):
     try:
         import ray
     except ImportError:
         raise CampaignError("--ray: Ray is not installed; pip install 'yoyo-twin[ray]'") from None
     kwargs: dict = {"logging_level": "WARNING", "log_to_driver": False}
-    if address:
+    if address == "local":          # a private instance, even if a cluster runs on this machine
+        kwargs.update(address="local", num_cpus=workers or os.cpu_count(), include_dashboard=False,
+                      object_store_memory=RAY_LOCAL_OBJECT_STORE)
+    elif address:
         kwargs["address"] = address
-    elif not os.environ.get("RAY_ADDRESS"):
-        kwargs.update(num_cpus=workers or os.cpu_count(), include_dashboard=False)
     try:
         ray.init(**kwargs)
     except Exception as exc:
@@ -192,8 +232,13 @@ def _ray_rows(tasks: list[dict], workers: int | None, address: str | None):
 
 @dataclass(frozen=True)
 class RunOptions:
-    """How to run: ``workers`` (local pool size, or local Ray CPUs), ``ray`` (None: local pool;
-    ``""``: Ray via ``ray.init()``; else the cluster address), ``retry_failed``, ``progress``."""
+    """How to run.
+
+    ``workers``: local pool size (default one per core), or the CPUs of a private local Ray
+    instance; ``ray``: None for the local pool, ``""`` for Ray as ``ray.init()`` finds it
+    (``RAY_ADDRESS``, else the latest ``ray start`` cluster on this machine, else a new local
+    instance), ``"local"`` for a new private local instance, else a cluster address;
+    ``retry_failed``: also re-run scenarios stored as failed; ``progress``: the progress bar."""
 
     workers: int | None = None
     ray: str | None = None

@@ -55,6 +55,8 @@ def replay(store, scenario_id: str, args) -> dict:
     if not same_code:
         print(f"note: the code changed since this campaign ran (code version {meta['code_version']} "
               f"-> {code_version()}): the metrics may differ")
+    if getattr(args, "rrd", None) is None and not getattr(args, "no_rerun", False):
+        args.rrd = str(store.directory / f"replay-{sc['id']}.rrd")      # default: beside the table
     res = run_recorded(args, cfg, sc["duration"], sc["plant"])
     new = scenario_metrics(res)
     stored_row = store.result(sc["id"])

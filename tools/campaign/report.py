@@ -169,6 +169,7 @@ def _style_x(ax, f: _Factor, labels, pos) -> None:
         ax.set_xlim(-0.5, len(labels) - 0.5)
     elif f.log:
         ax.set_xscale("log")
+    ax.tick_params(which="both", labelsize=7)
     ax.set_xlabel(f.label, fontsize=8)
 
 

@@ -37,6 +37,7 @@ import json
 import math
 import platform
 from dataclasses import dataclass, field
+from fnmatch import fnmatch
 from functools import lru_cache
 from importlib import import_module, resources
 from importlib.metadata import PackageNotFoundError, version
@@ -377,6 +378,9 @@ def _value_at(cfg: Config, key: str):
 #: The packages whose files define what a scenario computes (the code version hashes them).
 CODE_PACKAGES = ("yoyo", "yoyo.configs", "yoyo.models", "yoyo.twin", "yoyo.observer",
                  "yoyo.control", "yoyo.tools")
+#: File names in those packages that cannot change a scenario's numbers (the command line,
+#: benchmarks, Rerun logging): left out of the code version.
+CODE_EXCLUDE = ("cli.py", "cmd_*.py", "bench*.py", "rerun_*.py")
 #: Libraries whose version can change the numbers.
 CODE_LIBRARIES = ("numpy", "scipy", "mujoco", "numba")
 
@@ -384,15 +388,16 @@ CODE_LIBRARIES = ("numpy", "scipy", "mujoco", "numba")
 @lru_cache(maxsize=1)
 def code_version() -> str:
     """A hash of the code a scenario runs: every ``.py``/``.xml``/``.yaml`` file directly in
-    :data:`CODE_PACKAGES` (this campaign package only through its :mod:`.metrics`), the Python
-    version and the versions of :data:`CODE_LIBRARIES`. Same code, same version, whether the
-    package is installed editable or not."""
+    :data:`CODE_PACKAGES` but :data:`CODE_EXCLUDE` (this campaign package only through its
+    :mod:`.metrics`), the Python version and the versions of :data:`CODE_LIBRARIES`. Same code,
+    same version, whether the package is installed editable or not."""
     h = hashlib.sha256()
     files: list[tuple[str, Path]] = []
     for pkg in CODE_PACKAGES:
         folder = Path(import_module(pkg).__file__).parent
         files += [(f"{pkg}/{f.name}", f) for f in sorted(folder.iterdir())
-                  if f.suffix in (".py", ".xml", ".yaml") and f.is_file()]
+                  if f.suffix in (".py", ".xml", ".yaml") and f.is_file()
+                  and not any(fnmatch(f.name, pat) for pat in CODE_EXCLUDE)]
     files.append(("yoyo.tools.campaign/metrics.py", Path(__file__).with_name("metrics.py")))
     for name, f in files:
         h.update(name.encode() + b"\0" + f.read_bytes() + b"\0")

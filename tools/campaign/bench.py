@@ -1,0 +1,59 @@
+"""``yoyo bench`` key ``campaign_parallel_efficiency``: how well a campaign uses a second core.
+
+The same scenarios (the bench config, :data:`N_SCENARIOS` seeds, :data:`DURATION` s each) run
+as a campaign with one pool worker and with two, each into a fresh directory, through
+:func:`~yoyo.tools.campaign.engine.run_campaign` (worker start-up, numba cache loads and the
+per-row database commits included; the fork server, started once per campaign process, is
+started before either and reported as its own cost).
+``campaign_parallel_efficiency`` = throughput with 2 workers / (2 x throughput with 1 worker);
+1 means the second worker doubles the throughput. On a machine with other load the 2-worker run
+suffers more, so the figure is a lower bound.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+from yoyo.config import Config
+
+__all__ = ["bench_campaign"]
+
+#: Simulated time per scenario [s] and scenarios per campaign.
+DURATION = 30.0
+N_SCENARIOS = 4
+
+
+def bench_campaign(cfg: Config, repeat: int = 3) -> dict:
+    """The ``campaign_parallel_efficiency`` ratio (best of ``min(repeat, 2)`` interleaved passes)."""
+    import os
+
+    from yoyo.tools.campaign.engine import RunOptions, run_campaign, start_forkserver
+    from yoyo.tools.campaign.spec import CampaignSpec
+
+    if (os.cpu_count() or 1) < 2:
+        return {"skipped": {"campaign_parallel_efficiency": "needs at least 2 cores"}}
+    spec = CampaignSpec(name="bench", source="<bench>", duration=DURATION, seed=0,
+                        seeds=N_SCENARIOS)
+    t_fork = start_forkserver()
+    best = {1: float("inf"), 2: float("inf")}
+    per_core = {}
+    with tempfile.TemporaryDirectory(prefix="yoyo-bench-campaign-") as tmp:
+        for r in range(max(1, min(repeat, 2))):
+            for workers in (1, 2):
+                res = run_campaign(spec, cfg, Path(tmp) / f"w{workers}-{r}",
+                                   RunOptions(workers=workers, progress=False))
+                if res["ran"] != N_SCENARIOS or res["counts"]["failed"]:
+                    return {"skipped": {"campaign_parallel_efficiency":
+                                        f"the bench campaign did not complete: {res['counts']}"}}
+                if res["wall_s"] < best[workers]:
+                    best[workers] = res["wall_s"]
+                    per_core[workers] = res["sim_s_per_wall_s_per_core"]
+    eff = best[1] / (2.0 * best[2])
+    return {"ratios": {"campaign_parallel_efficiency": eff},
+            "costs": {"campaign_forkserver_start": t_fork,
+                      "campaign_1_worker": best[1], "campaign_2_workers": best[2]},
+            "details": {"campaign_parallel_efficiency": {
+                "scenarios": N_SCENARIOS, "duration_s": DURATION,
+                "sim_s_per_wall_s_per_core_1_worker": per_core[1],
+                "sim_s_per_wall_s_per_core_2_workers": per_core[2]}}}
