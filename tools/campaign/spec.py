@@ -256,12 +256,12 @@ def load_spec(name_or_path: str | Path) -> CampaignSpec:
     try:
         text = path.read_text()
     except OSError as exc:
-        raise SpecError(f"campaign spec {path}: cannot read ({exc.strerror or exc})") from None
+        raise SpecError(f"{path}: cannot read the campaign spec ({exc.strerror or exc})") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        raise SpecError(f"campaign spec {path}: not valid YAML"
+        raise SpecError(f"{path}: the campaign spec is not valid YAML"
                         f"{f' at line {mark.line + 1}' if mark else ''}") from None
     return parse_spec(data, path)
 
@@ -475,7 +475,9 @@ def plan(spec: CampaignSpec, base: Config) -> tuple[list[Scenario], dict]:
             try:
                 base.with_overrides({f.key: v})
             except ConfigError as exc:
-                raise SpecError(f"{where}: factors.{f.key}: value {v!r}: {exc}") from None
+                what = f"value {v!r}" if not f.sampled else \
+                    f"draw {v:.6g} of {f.kind} {list(f.args)}"
+                raise SpecError(f"{where}: factors.{f.key}: {what}: {exc}") from None
     grid_points = list(itertools.product(*(f.args for f in grid)))
     scenarios = []
     code = code_version()
