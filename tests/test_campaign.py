@@ -24,7 +24,6 @@ from yoyo.tools.campaign.spec import (
     base_config,
     flatten,
     load_spec,
-    parse_spec,
     plan,
     scenario_config,
 )
@@ -176,7 +175,8 @@ def _ids(text, tmp_path, name):
 def test_scenario_ids_are_stable(tmp_path):
     ids = _ids(SPEC, tmp_path, "a.yaml")
     # factor order and number spelling do not matter; the root seed and the duration do
-    reordered = SPEC.replace("  model.params.J: {relative: 0.3}\n", "") + "  model.params.J: {relative: 3e-1}\n"
+    reordered = (SPEC.replace("  model.params.J: {relative: 0.3}\n", "")
+                 + "  model.params.J: {relative: 3e-1}\n")
     assert _ids(reordered, tmp_path, "b.yaml") == ids
     assert not set(_ids(SPEC.replace("seed: 11", "seed: 12"), tmp_path, "c.yaml")) & set(ids)
     assert not set(_ids(SPEC.replace("duration: 5", "duration: 5.5"), tmp_path, "d.yaml")) & set(ids)
