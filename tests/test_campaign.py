@@ -343,7 +343,7 @@ def test_a_scenario_that_raises_is_stored_failed_and_the_campaign_goes_on(tmp_pa
         # a task whose config cannot be built (as a corrupted plan would give): it raises in the
         # worker, comes back failed with its one-line error, and the other scenario still runs
         tasks[0] = {**tasks[0], "overrides": {**tasks[0]["overrides"], "yoyo.r": -1.0}}
-        assert execute(store, tasks, RunOptions(workers=2, progress=False)) == 2
+        assert execute(store, tasks, RunOptions(workers=2, progress=False))["ran"] == 2
         rows = {r["id"]: r for r in store.rows()}
         bad = rows[scenarios[0].id]
         assert bad["status"] == "failed" and bad["reason"].startswith("ConfigError: yoyo.r: -1")

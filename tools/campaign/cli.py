@@ -130,9 +130,12 @@ def _run(args) -> dict:
     c = res["counts"]
     by = ", ".join(f"{k} {v}" for k, v in c["by_status"].items())
     rate = res["sim_s_per_wall_s_per_core"]
-    print(f"campaign {spec.name}: {c['total']} scenarios; ran {res['ran']} now in {res['wall_s']:.1f} s "
-          f"({res['engine']}, {res['workers']} worker(s)"
-          + (f", {rate:.1f} simulated s per wall s per core" if rate else "") + ")")
+    if res["ran"]:
+        print(f"campaign {spec.name}: {c['total']} scenarios; ran {res['ran']} now in "
+              f"{res['wall_s']:.1f} s ({res['engine']}, {res['workers']} worker(s), "
+              f"{rate:.1f} simulated s per wall s per core)")
+    else:
+        print(f"campaign {spec.name}: {c['total']} scenarios; nothing left to run")
     print(f"  done {c['done']}, failed {c['failed']}, pending {c['pending']}  ({by or 'nothing stored'})")
     print(f"  results: {out / 'campaign.sqlite'}")
     res["exit_code"] = 1 if c["failed"] or c["pending"] else 0

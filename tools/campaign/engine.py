@@ -126,7 +126,10 @@ def open_campaign(spec: CampaignSpec, base, out: str | os.PathLike) -> tuple[Sto
         store = Store.open(out)
         old = store.meta()
         for key, what in (("code_version", "code version"), ("spec", "spec"), ("base", "base config")):
-            if old.get(key) != json.loads(json.dumps(meta[key], sort_keys=True)):
+            new = json.loads(json.dumps(meta[key], sort_keys=True))
+            if key == "spec":                      # the name is cosmetic
+                new, old[key] = {**new, "name": None}, {**old.get(key, {}), "name": None}
+            if old.get(key) != new:
                 store.close()
                 raise CampaignError(f"--out {out}: holds campaign {old.get('name')!r} with a different "
                                     f"{what}; resume it with the same spec and code, or use a new --out")
@@ -165,7 +168,8 @@ def start_forkserver() -> float:
     return time.perf_counter() - t0
 
 
-def _local_rows(tasks: list[dict], workers: int):
+def _local_rows(tasks: list[dict], workers: int, info: dict):
+    info["workers"] = workers
     with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(),
                              initializer=_watch_driver, initargs=(os.getpid(),)) as ex:
         todo = iter(tasks)
@@ -194,7 +198,7 @@ def _local_rows(tasks: list[dict], workers: int):
 RAY_LOCAL_OBJECT_STORE = 100 * 1024 * 1024
 
 
-def _ray_rows(tasks: list[dict], workers: int | None, address: str | None):
+def _ray_rows(tasks: list[dict], workers: int | None, address: str | None, info: dict):
     try:
         import ray
     except ImportError:
@@ -214,7 +218,8 @@ def _ray_rows(tasks: list[dict], workers: int | None, address: str | None):
         remote = ray.remote(num_cpus=1, max_retries=0)(run_scenario)
         todo = iter(tasks)
         running: list = []
-        limit = 2 * int(ray.cluster_resources().get("CPU", 1))
+        info["workers"] = int(ray.cluster_resources().get("CPU", 1))
+        limit = 2 * info["workers"]
         while True:
             while len(running) < limit:
                 task = next(todo, None)
@@ -247,35 +252,37 @@ class RunOptions:
 
 
 def execute(store: Store, tasks: list[dict], options: RunOptions = RunOptions(),
-            name: str = "campaign") -> int:
+            name: str = "campaign") -> dict:
     """Run ``tasks`` (:meth:`~yoyo.tools.campaign.spec.Scenario.task` dicts) on the engine of
-    ``options`` and store each row in ``store`` as it arrives; returns how many were stored."""
+    ``options`` and store each row in ``store`` as it arrives.
+
+    Returns ``ran`` (rows stored) and ``workers`` (pool size, or the Ray cluster's CPUs)."""
+    info: dict = {"ran": 0, "workers": 0}
     if not tasks:
-        return 0
+        return info
     from tqdm import tqdm
 
     workers = min(options.workers or os.cpu_count() or 1, len(tasks))
     total = store.counts()["total"]
     bar = tqdm(total=total, initial=max(0, total - len(tasks)), unit="scenario", desc=name,
                disable=None if options.progress else True, file=sys.stderr, smoothing=0.1)
-    rows = (_local_rows(tasks, workers) if options.ray is None
-            else _ray_rows(tasks, options.workers, options.ray or None))
-    ran = 0
+    rows = (_local_rows(tasks, workers, info) if options.ray is None
+            else _ray_rows(tasks, options.workers, options.ray or None, info))
     try:
         for row in rows:
             store.put(row)
-            ran += 1
+            info["ran"] += 1
             bar.update(1)
             if row["status"] == "failed":
                 bar.write(f"scenario {row['id']} failed: {row['reason']}")
     except CampaignError:
         raise
     except Exception as exc:
-        raise CampaignError(f"the workers broke after {ran} scenario(s) ({one_line(exc, 200)}); "
+        raise CampaignError(f"the workers broke after {info['ran']} scenario(s) ({one_line(exc, 200)}); "
                             f"what finished is stored, run again to resume") from None
     finally:
         bar.close()
-    return ran
+    return info
 
 
 def run_campaign(spec: CampaignSpec, base, out, options: RunOptions = RunOptions()) -> dict:
@@ -293,10 +300,10 @@ def run_campaign(spec: CampaignSpec, base, out, options: RunOptions = RunOptions
     try:
         pending = set(store.pending_ids(options.retry_failed))
         tasks = [s.task(base_flat) for s in scenarios if s.id in pending]
-        workers = min(options.workers or os.cpu_count() or 1, max(1, len(tasks)))
         t0 = time.perf_counter()
-        ran = execute(store, tasks, options, spec.name)
+        info = execute(store, tasks, options, spec.name)
         wall = time.perf_counter() - t0
+        ran, workers = info["ran"], info["workers"]
         return {"directory": str(out), "name": spec.name, "ran": ran, "counts": store.counts(),
                 "engine": "local" if options.ray is None else "ray", "workers": workers,
                 "wall_s": wall,
