@@ -35,6 +35,7 @@ def bench_campaign(cfg: Config, repeat: int = 3) -> dict:
         return {"skipped": {"campaign_parallel_efficiency": "needs at least 2 cores"}}
     spec = CampaignSpec(name="bench", source="<bench>", duration=DURATION, seed=0,
                         seeds=N_SCENARIOS)
+    load_before = os.getloadavg()[0]
     t_fork = start_forkserver()
     best = {1: float("inf"), 2: float("inf")}
     per_core = {}
@@ -56,4 +57,7 @@ def bench_campaign(cfg: Config, repeat: int = 3) -> dict:
             "details": {"campaign_parallel_efficiency": {
                 "scenarios": N_SCENARIOS, "duration_s": DURATION,
                 "sim_s_per_wall_s_per_core_1_worker": per_core[1],
-                "sim_s_per_wall_s_per_core_2_workers": per_core[2]}}}
+                "sim_s_per_wall_s_per_core_2_workers": per_core[2],
+                "load_average_1min_before_after": [load_before, os.getloadavg()[0]],
+                "note": "a load average above ~0.5 on 2 cores means other processes took CPU "
+                        "from the 2-worker run: the ratio is then a lower bound"}}}

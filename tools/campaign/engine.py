@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+import shutil
 import socket
 import sys
 import time
@@ -264,8 +265,12 @@ def execute(store: Store, tasks: list[dict], options: RunOptions = RunOptions(),
 
     workers = min(options.workers or os.cpu_count() or 1, len(tasks))
     total = store.counts()["total"]
+    # shutil's size (COLUMNS/LINES, the terminal, else 80 x 24): a terminal that reports 0 x 0
+    # (a pty nobody sized) makes tqdm hide its bar
+    size = shutil.get_terminal_size()
     bar = tqdm(total=total, initial=max(0, total - len(tasks)), unit="scenario", desc=name,
-               disable=None if options.progress else True, file=sys.stderr, smoothing=0.1)
+               disable=None if options.progress else True, file=sys.stderr, smoothing=0.1,
+               ncols=size.columns, nrows=size.lines)
     rows = (_local_rows(tasks, workers, info) if options.ray is None
             else _ray_rows(tasks, options.workers, options.ray or None, info))
     try:
