@@ -357,3 +357,12 @@ def test_a_scenario_that_raises_is_stored_failed_and_the_campaign_goes_on(tmp_pa
     res = run_campaign(spec, base, tmp_path / "run", RunOptions(workers=1, retry_failed=True,
                                                                 progress=False))
     assert res["ran"] == 1 and res["counts"]["failed"] == 0 and res["counts"]["done"] == 2
+
+
+def test_a_worker_with_other_code_refuses_the_scenario(tmp_path):
+    from yoyo.tools.campaign.engine import run_scenario
+
+    spec = load_spec(_write(tmp_path, SPEC))
+    scenarios, base = plan(spec, base_config(spec))
+    row = run_scenario({**scenarios[0].task(base), "code": "0123456789abcdef"})
+    assert row["status"] == "failed" and "the campaign 0123456789abcdef" in row["reason"]

@@ -75,7 +75,8 @@ def run_scenario(task: dict) -> dict:
     task : dict
         From :meth:`~yoyo.tools.campaign.spec.Scenario.task`: ``id``, ``base`` (flattened base
         config), ``overrides`` (factor values), ``seed`` (``run.seed``), ``duration`` [s],
-        ``plant``.
+        ``plant``, ``code`` (the driver's :func:`code_version`: a worker with other code fails
+        the scenario rather than store numbers of another code).
 
     Returns
     -------
@@ -88,6 +89,9 @@ def run_scenario(task: dict) -> dict:
 
     t0 = time.perf_counter()
     try:
+        if task.get("code") not in (None, code_version()):
+            raise CampaignError(f"this worker runs code version {code_version()}, the campaign "
+                                f"{task['code']}: install the same code on every node")
         cfg = scenario_config(task["base"], task["overrides"], task["seed"])
         res = run_closed_loop(cfg, task["duration"], plant=task["plant"], progress=False)
         row = scenario_metrics(res)

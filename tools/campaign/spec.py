@@ -144,7 +144,7 @@ class Scenario:
     def task(self, base: dict) -> dict:
         """The picklable task of :func:`yoyo.tools.campaign.engine.run_scenario`."""
         return {"id": self.id, "base": base, "overrides": self.overrides, "seed": self.seed,
-                "duration": self.duration, "plant": self.plant}
+                "duration": self.duration, "plant": self.plant, "code": code_version()}
 
 
 # ----------------------------------------------------------------------------------------------
