@@ -197,9 +197,11 @@ def test_scenario_ids_are_stable(tmp_path):
 
 def test_metrics_from_a_hand_made_result():
     # errors after the 3rd bottom: +0.1, -0.3, (missing), +0.2 -> |e| max 0.3, mean 0.2,
-    # rms sqrt((0.01 + 0.09 + 0.04) / 3), bias 0; the first three are the transient
+    # rms sqrt((0.01 + 0.09 + 0.04) / 3); the first three are the transient. The true θ̇
+    # alternates sign (-, +, -, +): along it the errors are -0.1, -0.3, +0.2 -> bias -0.2 / 3
     errs = [9.0, 9.0, 9.0, 0.1, -0.3, None, 0.2]
-    bottoms = [{"t": 0.5 + i, "V": 1e-3 * i, "theta_dot_error": e} for i, e in enumerate(errs)]
+    bottoms = [{"t": 0.5 + i, "V": 1e-3 * i, "theta_dot": 30.0 * (-1) ** i, "theta_dot_error": e}
+               for i, e in enumerate(errs)]
     res = {"status": "lost", "reason": "no bottom for 3 s", "bottoms": bottoms, "apexes": [],
            "rejected_events": 2, "self_induced_events": 1,
            "summary": {"bounces": 7, "climb_mean_after_10": None, "climb_spread_after_10": None,
@@ -211,7 +213,7 @@ def test_metrics_from_a_hand_made_result():
     assert m["theta_dot_error_max"] == pytest.approx(0.3, abs=1e-15)
     assert m["theta_dot_error_mean"] == pytest.approx(0.2, abs=1e-15)
     assert m["theta_dot_error_rms"] == pytest.approx(math.sqrt(0.14 / 3), abs=1e-15)
-    assert m["theta_dot_error_bias"] == pytest.approx(0.0, abs=1e-15)
+    assert m["theta_dot_error_bias"] == pytest.approx(-0.2 / 3, abs=1e-15)
     assert m["rejected_events"] == 2 and m["self_induced_events"] == 1 and m["final_V"] == 6e-3
     res["status"], res["bottoms"] = "ok", bottoms[:3]
     m = scenario_metrics(res)

@@ -29,7 +29,9 @@ METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("theta_dot_error_max", "REAL", "max |relative θ̇ estimation error| at the bottoms after the 3rd [-]"),
     ("theta_dot_error_mean", "REAL", "mean |relative θ̇ error| after the 3rd bottom [-]"),
     ("theta_dot_error_rms", "REAL", "rms relative θ̇ error after the 3rd bottom [-]"),
-    ("theta_dot_error_bias", "REAL", "mean signed relative θ̇ error (estimate - true) after the 3rd [-]"),
+    ("theta_dot_error_bias", "REAL", "mean relative θ̇ error along the true spin direction, "
+                                     "(est - true) sign(true) / |true|, after the 3rd bottom "
+                                     "(> 0: speed overestimated) [-]"),
     ("rejected_events", "INTEGER", "bottom events the observer's gate rejected"),
     ("self_induced_events", "INTEGER", "pulses the robot attributed to its own hand"),
     ("final_V", "REAL", "V at the last used bottom [J^2, or - with control.xi=deficit]"),
@@ -57,12 +59,16 @@ def scenario_metrics(result: dict) -> dict:
     dict
         One value per :data:`METRIC_COLUMNS` name (``wall_time`` is the caller's). The θ̇ errors
         are the bottoms' ``theta_dot_error`` ((estimate - true) / |true|) from the 4th bottom
-        on, where the plant's own bottom was matched; None when there is none.
+        on, where the plant's own bottom was matched (None when there is none); the bias is
+        their mean along the true direction of spin (which alternates from bottom to bottom).
     """
     s = result["summary"]
     bottoms = result["bottoms"]
-    err = np.array([b["theta_dot_error"] for b in bottoms[N_SKIP_ERROR:]
-                    if b.get("theta_dot_error") is not None], dtype=float)
+    used = [b for b in bottoms[N_SKIP_ERROR:] if b.get("theta_dot_error") is not None]
+    err = np.array([b["theta_dot_error"] for b in used], dtype=float)
+    # θ̇ changes sign from bottom to bottom: the bias is taken along the true direction of
+    # spin, (est - true) sign(true) / |true| (> 0: the observer overestimates the speed)
+    along = err * np.array([math.copysign(1.0, b["theta_dot"]) for b in used], dtype=float)
     ok = result["status"] == "ok"
     return {
         "status": str(result["status"]),
@@ -74,7 +80,7 @@ def scenario_metrics(result: dict) -> dict:
         "theta_dot_error_max": _float(np.max(np.abs(err))) if err.size else None,
         "theta_dot_error_mean": _float(np.mean(np.abs(err))) if err.size else None,
         "theta_dot_error_rms": _float(np.sqrt(np.mean(err * err))) if err.size else None,
-        "theta_dot_error_bias": _float(np.mean(err)) if err.size else None,
+        "theta_dot_error_bias": _float(np.mean(along)) if err.size else None,
         "rejected_events": int(result.get("rejected_events", 0)),
         "self_induced_events": int(result.get("self_induced_events", 0)),
         "final_V": _float(s.get("final_V")),

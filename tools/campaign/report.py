@@ -168,7 +168,10 @@ def _style_x(ax, f: _Factor, labels, pos) -> None:
         ax.set_xticks(pos, labels, rotation=30 if max(map(len, labels)) > 6 else 0)
         ax.set_xlim(-0.5, len(labels) - 0.5)
     elif f.log:
+        from matplotlib.ticker import NullFormatter
+
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())       # minor labels overlap
     ax.tick_params(which="both", labelsize=7)
     ax.set_xlabel(f.label, fontsize=8)
 
@@ -285,7 +288,7 @@ def _plot_errors(ok: np.ndarray, err: np.ndarray, bias: np.ndarray, path: Path) 
                 label=["ok", "lost / plant-error"])
         a2.axvline(0.0, color="k", lw=0.8)
         a2.legend(fontsize=7)
-    a2.set_xlabel("bias: mean signed relative θ̇ error [-]")
+    a2.set_xlabel("bias: mean relative θ̇ error along the spin (> 0: too fast) [-]")
     for a in (a1, a2):
         a.grid(alpha=0.3)
     fig.suptitle("Distribution of the θ̇ estimation errors", fontsize=9)
@@ -487,8 +490,9 @@ def _markdown(meta, directory, summary, sens, plots, heat_what, worst_rows, fail
                             "and interquartile range, count above).",
         "heatmap": ("Success rate" if heat_what == "success" else "Median rms θ̇ error (success "
                     "does not vary)") + " over the two most influential factors (n per cell).",
-        "error_distribution": "Distribution of the rms θ̇ error and of its bias (signed mean), "
-                              "ok and lost runs stacked.",
+        "error_distribution": "Distribution of the rms θ̇ error and of its bias (mean error "
+                              "along the true spin direction: > 0 the observer overestimates "
+                              "the speed), ok and lost runs stacked.",
         "survival": "Fraction of scenarios still holding the trick against time (a lost run "
                     "counts as lost at its last detected bottom).",
     }
