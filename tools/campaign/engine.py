@@ -162,14 +162,17 @@ def _pool_context():
     return ctx
 
 
-def start_forkserver() -> float:
-    """Start the pool's fork server now (it imports :data:`PRELOAD` once); returns the seconds
-    it took (0 if it was running). A campaign pays this once, at its first pool."""
-    from multiprocessing import forkserver
+def _noop() -> int:
+    return os.getpid()
 
-    _pool_context()
+
+def start_forkserver() -> float:
+    """Start the pool's fork server now and fork one worker from it; returns the seconds that
+    took (the server's imports of :data:`PRELOAD`, paid once per driver process, and one fork;
+    about the fork alone if the server was running)."""
     t0 = time.perf_counter()
-    forkserver.ensure_running()
+    with ProcessPoolExecutor(max_workers=1, mp_context=_pool_context()) as ex:
+        ex.submit(_noop).result()
     return time.perf_counter() - t0
 
 
