@@ -201,6 +201,7 @@ BENCHES: list[Callable[[Config, int], dict] | str] = [
     "yoyo.tools.bench_loop:bench_closed_loop",      # closed_loop_vs_plant (issue 4)
     "yoyo.tools.rerun_log:bench_rerun_logging",     # rerun_logging_slowdown (issue 5)
     "yoyo.tools.bench_identify:bench_identify",     # identify_cost_in_simulations (issue 10)
+    "yoyo.tools.campaign.bench:bench_campaign",     # campaign_parallel_efficiency (issue 9)
 ]
 
 

@@ -30,6 +30,7 @@ SUBCOMMANDS = {
     "config": "yoyo.tools.cmd_config",
     "verify-model": "yoyo.tools.cmd_verify",
     "identify": "yoyo.tools.cmd_identify",
+    "campaign": "yoyo.tools.campaign.cli",
 }
 
 
