@@ -34,12 +34,14 @@ METRICS = [c for c, _, _ in METRIC_COLUMNS]
 
 # 5 s: five bottoms, so two θ̇ errors after the 3rd; a 5 N detector threshold detects no
 # bottom at all (the pulses are ~1 N), so that half of the scenarios are lost at 3 s
+# (run.max_blind: the robot accepted no bottom for that long)
 SPEC = """\
 name: tiny
 duration: 5
 seed: 11
 seeds: 1
 samples: 3
+base: {run.max_blind: 3.0}
 factors:
   model.params.J: {relative: 0.3}
   sensor.noise: {loguniform: [0.002, 0.02]}
@@ -181,7 +183,8 @@ def test_scenario_ids_are_stable(tmp_path):
     assert not set(_ids(SPEC.replace("seed: 11", "seed: 12"), tmp_path, "c.yaml")) & set(ids)
     assert not set(_ids(SPEC.replace("duration: 5", "duration: 5.5"), tmp_path, "d.yaml")) & set(ids)
     # a base override that sets a key to its default changes no config, so no id
-    assert _ids(SPEC + "base: {sensor.rate: 1000.0}\n", tmp_path, "e.yaml") == ids
+    assert _ids(SPEC.replace("base: {run.max_blind: 3.0}", "base: {run.max_blind: 3.0, sensor.rate: 1000.0}"),
+                tmp_path, "e.yaml") == ids
     # another process, another hash seed: the same ids
     code = (f"from yoyo.tools.campaign.spec import load_spec, plan, base_config\n"
             f"s = load_spec({str(tmp_path / 'a.yaml')!r})\n"
@@ -209,7 +212,9 @@ def test_metrics_from_a_hand_made_result():
     m = scenario_metrics(res)
     assert list(m) == METRICS
     assert m["status"] == "lost" and m["reason"] == "no bottom for 3 s" and m["bounces"] == 7
-    assert m["t_loss"] == 6.5                       # the last detected bottom
+    assert m["t_loss"] == 6.5                       # no t_end: the last detected bottom
+    m = scenario_metrics({**res, "t_end": 8.25})
+    assert m["t_loss"] == 8.25                      # when the run stopped
     assert m["theta_dot_error_max"] == pytest.approx(0.3, abs=1e-15)
     assert m["theta_dot_error_mean"] == pytest.approx(0.2, abs=1e-15)
     assert m["theta_dot_error_rms"] == pytest.approx(math.sqrt(0.14 / 3), abs=1e-15)
@@ -248,8 +253,9 @@ def test_run_stores_one_row_per_scenario(campaign):
         assert r["wall_time"] > 0 and r["seed"] >= 0
         assert 0.7 * 6e-5 < r["model.params.J"] < 1.3 * 6e-5 and 0.002 <= r["sensor.noise"] <= 0.02
         if r["detector.threshold"] == 5.0:          # blind: lost when 3 s pass without a bottom
-            assert (r["status"], r["bounces"], r["t_loss"]) == ("lost", 0, 0.0)
-            assert r["reason"].startswith("no bottom for 3 s")
+            assert (r["status"], r["bounces"]) == ("lost", 0)
+            assert r["t_loss"] == pytest.approx(3.0, abs=2e-3)    # stopped by run.max_blind
+            assert "run.max_blind" in r["reason"]
         else:                                       # a bottom every ~0.95 s from 0.5 s
             assert r["status"] == "ok" and r["bounces"] >= 4 and r["t_loss"] is None
 

@@ -29,12 +29,13 @@ from yoyo.tools.cli import main
 
 METRICS = [c for c, _, _ in METRIC_COLUMNS]
 
-# four 4 s scenarios, two of them blind (5 N threshold: lost at 3 s), two seeds
+# four 4 s scenarios, two of them blind (5 N threshold: lost at 3 s by run.max_blind), two seeds
 SPEC = """\
 name: engines
 duration: 4
 seed: 3
 seeds: 2
+base: {run.max_blind: 3.0}
 factors:
   model.params.J: {values: [5.4e-5, 6.6e-5]}
   detector.threshold: {values: [0.1, 5.0]}

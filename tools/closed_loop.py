@@ -148,7 +148,8 @@ class ClosedLoop:
             run_hooks, self.hooks = self.hooks, own
         result = RunResult(plant=self.plant.name, duration=duration, status=status, reason=reason,
                            records=list(self.robot.records), truth_bottoms=self.plant.events.bottoms,
-                           truth_apexes=self.plant.events.apexes, E_d=self.robot.controller.E_d)
+                           truth_apexes=self.plant.events.apexes, E_d=self.robot.controller.E_d,
+                           t_end=self.plant.time)
         for h in run_hooks:
             h.finish(self, result)
         return result
@@ -161,7 +162,7 @@ class RunResult:
     ``to_json()`` is the ``yoyo run`` JSON (DESIGN §5): ``status``, ``reason``, ``bottoms``
     (each with the estimate ``theta_dot_est``, ``V``, and the true ``theta_dot`` and
     ``theta_dot_error`` where a true bottom lies within 0.2 s), ``apexes``, event counts,
-    ``E_d`` [J] and a ``summary``.
+    ``E_d`` [J], ``t_end`` (when the run stopped) [s] and a ``summary``.
     """
 
     plant: str
@@ -172,6 +173,7 @@ class RunResult:
     truth_bottoms: list = field(default_factory=list)
     truth_apexes: list = field(default_factory=list)
     E_d: float | None = None
+    t_end: float = 0.0
 
     def bottoms(self) -> list[dict]:
         """The accepted bottom events, matched to the plant's true bottoms."""
@@ -201,7 +203,7 @@ class RunResult:
                              for a in self.truth_apexes],
                   "rejected_events": sum(e["status"] == "rejected" for e in self.records),
                   "self_induced_events": sum(e["status"] == "self-induced" for e in self.records),
-                  "true_bottoms": len(self.truth_bottoms), "E_d": self.E_d}
+                  "true_bottoms": len(self.truth_bottoms), "E_d": self.E_d, "t_end": self.t_end}
         result["summary"] = summarize(result)
         return result
 

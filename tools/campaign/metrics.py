@@ -22,8 +22,8 @@ METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("status", "TEXT", "ok | lost | plant-error (closed loop), failed (the scenario raised)"),
     ("reason", "TEXT", "why the run ended early, or the one-line error of a failed scenario"),
     ("bounces", "INTEGER", "bottoms the robot detected and used"),
-    ("t_loss", "REAL", "not ok: time of the last bottom the robot detected, i.e. how long the "
-                       "trick was held [s] (0 if none); null when ok"),
+    ("t_loss", "REAL", "not ok: when the run stopped (the result's t_end; without one, the last "
+                       "bottom the robot detected, 0 if none) [s]; null when ok"),
     ("climb_mean_after_10", "REAL", "mean climb of the apexes after the 10th bottom [m]"),
     ("climb_spread_after_10", "REAL", "max |climb / mean - 1| after the 10th bottom [-]"),
     ("theta_dot_error_max", "REAL", "max |relative θ̇ estimation error| at the bottoms after the 3rd [-]"),
@@ -74,7 +74,7 @@ def scenario_metrics(result: dict) -> dict:
         "status": str(result["status"]),
         "reason": str(result.get("reason") or ""),
         "bounces": int(s["bounces"]),
-        "t_loss": None if ok else (float(bottoms[-1]["t"]) if bottoms else 0.0),
+        "t_loss": None if ok else float(result.get("t_end", bottoms[-1]["t"] if bottoms else 0.0)),
         "climb_mean_after_10": _float(s.get("climb_mean_after_10")),
         "climb_spread_after_10": _float(s.get("climb_spread_after_10")),
         "theta_dot_error_max": _float(np.max(np.abs(err))) if err.size else None,
