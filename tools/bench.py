@@ -6,7 +6,10 @@ HELP = "measure the performance ratios (side by side, same process)"
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--repeat", type=int, default=3, help="repetitions per timing (best of)")
+    from yoyo.tools.cli import int_range
+
+    p.add_argument("--repeat", type=int_range("--repeat", 1, 100), default=3,
+                   help="repetitions per timing (best of; 1..100)")
 
 
 def run(args, cfg) -> dict:

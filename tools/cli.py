@@ -20,7 +20,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from yoyo.config import ConfigError, load_config
+from yoyo.config import ConfigError, load_config, one_line
 
 #: subcommand -> module (imported only when that subcommand runs)
 SUBCOMMANDS = {
@@ -59,8 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def positive_float(name: str):
-    """argparse type: a finite float > 0, with a one-line error naming the flag."""
+def positive_float(name: str, hi: float | None = None):
+    """argparse type: a finite float > 0 (and <= ``hi``), with a one-line error naming the flag."""
     def conv(text: str) -> float:
         try:
             v = float(text)
@@ -68,6 +68,21 @@ def positive_float(name: str):
             raise argparse.ArgumentTypeError(f"{name} must be a number of seconds, got {text!r}") from None
         if not math.isfinite(v) or v <= 0:
             raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text!r}")
+        if hi is not None and v > hi:
+            raise argparse.ArgumentTypeError(f"{name} must be in (0, {hi:g}], got {text!r}")
+        return v
+    return conv
+
+
+def int_range(name: str, lo: int, hi: int):
+    """argparse type: an integer in [lo, hi], with a one-line error naming the flag."""
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{name} must be in {lo}..{hi}, got {text!r}")
         return v
     return conv
 
@@ -84,18 +99,72 @@ def _jsonable(obj):
     return obj
 
 
-def write_atomic(path: str | os.PathLike, text: str | bytes) -> Path:
-    """Write a file so that it either appears whole or not at all."""
+def check_output_path(path: str | os.PathLike, flag: str = "", regular: bool = False) -> Path:
+    """Check before any work that an output can be written at ``path``; return it.
+
+    The parent must be an existing directory in which a file can be created, and ``path`` must
+    not be a directory. An existing non-regular file (``/dev/null``, ``/dev/full``, a FIFO) is
+    written in place; with ``regular=True`` (outputs streamed by another library) it is refused.
+
+    Raises
+    ------
+    UsageError
+        One line naming the flag and the path.
+    """
     path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
+    what = f"{flag} {path}".strip()
+    if not str(path) or path.name in ("", ".", ".."):
+        raise UsageError(f"{what}: expected a file path")
+    if path.is_dir():
+        raise UsageError(f"{what}: is a directory, expected a file path")
+    if path.exists() and not path.is_file():
+        if regular:
+            raise UsageError(f"{what}: not a regular file, expected a file path")
+        return path
+    parent = path.parent
+    if not parent.exists():
+        raise UsageError(f"{what}: directory {parent} does not exist")
     if not parent.is_dir():
-        raise UsageError(f"{path}: directory {parent} does not exist")
-    mode = "wb" if isinstance(text, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp")
+        raise UsageError(f"{what}: {parent} is not a directory")
     try:
-        with os.fdopen(fd, mode) as fh:
-            fh.write(text)
-        os.replace(tmp, path)
+        fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name[:64]}.", suffix=".probe")
+    except OSError as exc:
+        raise UsageError(f"{what}: cannot create a file in {parent} ({exc.strerror or exc})") from None
+    os.close(fd)
+    os.unlink(tmp)
+    return path
+
+
+def write_atomic(path: str | os.PathLike, text: str | bytes) -> Path:
+    """Write a file so that it either appears whole or not at all.
+
+    A regular file is written to a temporary file in the same directory and renamed into place
+    (through a symbolic link, the link's target is replaced); an existing non-regular file
+    (``/dev/null``, ``/dev/full``) is written in place. Any failure is a one-line
+    :class:`UsageError`.
+    """
+    path = Path(path)
+    check_output_path(path)
+    data = text.encode("utf-8") if isinstance(text, str) else text
+    if path.exists() and not path.is_file():
+        try:
+            with open(path, "wb") as fh:
+                fh.write(data)
+        except OSError as exc:
+            raise UsageError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        return path
+    target = Path(os.path.realpath(path))
+    try:
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name[:64]}.", suffix=".tmp")
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, target)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise UsageError(f"{path}: cannot write ({exc.strerror or exc})") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -114,9 +183,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.print_help()
             return 2
         if args.json:
-            parent = Path(args.json).parent
-            if str(parent) and not parent.is_dir():
-                raise UsageError(f"--json {args.json}: directory {parent} does not exist")
+            check_output_path(args.json, "--json")
         cfg = load_config(args.config, args.overrides)
         mod = importlib.import_module(SUBCOMMANDS[args.command])
         result = mod.run(args, cfg)
@@ -124,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
             write_json(args.json, result)
         return int(result.get("exit_code", 0))
     except (ConfigError, UsageError) as exc:
-        print(f"yoyo: error: {exc}", file=sys.stderr)
+        print(f"yoyo: error: {one_line(str(exc))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("yoyo: interrupted", file=sys.stderr)

@@ -5,11 +5,14 @@ from __future__ import annotations
 from yoyo.config import Config
 from yoyo.tools.cli import positive_float
 
+#: longest --duration [s] (a day simulated; the run keeps per-tick encoder history)
+MAX_DURATION = 86400.0
+
 HELP = "closed-loop gravity-pull, blind (force sensor only), on the MuJoCo plant"
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--duration", type=positive_float("--duration"), default=30.0, metavar="S",
+    p.add_argument("--duration", type=positive_float("--duration", MAX_DURATION), default=30.0, metavar="S",
                    help="simulated time [s] (default 30)")
     p.add_argument("--plant", choices=("mujoco", "analytic"), default="mujoco",
                    help="the real plant (default mujoco; analytic = the model itself, for checks)")

@@ -7,7 +7,13 @@ import os
 import numpy as np
 
 from yoyo.config import Config
-from yoyo.tools.cli import UsageError, positive_float, write_atomic
+from yoyo.tools.cli import UsageError, check_output_path, positive_float, write_atomic
+
+#: --method choices: the fixed-step RK4 and the solve_ivp methods
+METHODS = ("rk4", "RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+
+#: longest --duration [s] (the run is recorded at 1 kHz in memory)
+MAX_DURATION = 3600.0
 
 HELP = "open-loop run (hand held fixed) of the analytic model or the MuJoCo plant"
 
@@ -15,9 +21,9 @@ HELP = "open-loop run (hand held fixed) of the analytic model or the MuJoCo plan
 def add_arguments(p) -> None:
     p.add_argument("--plant", choices=("analytic", "mujoco"), default="analytic",
                    help="which yo-yo to run (default: analytic)")
-    p.add_argument("--duration", type=positive_float("--duration"), default=6.0,
+    p.add_argument("--duration", type=positive_float("--duration", MAX_DURATION), default=6.0,
                    metavar="S", help="simulated time [s] (default 6)")
-    p.add_argument("--method", default=None,
+    p.add_argument("--method", default=None, choices=METHODS,
                    help="analytic integrator: rk4 or a solve_ivp method (default: rk4 with theta_s "
                         "held, Radau with theta_s free)")
     p.add_argument("--csv", metavar="PATH", help="also write the sampled trajectory as CSV")
@@ -60,6 +66,11 @@ def print_summary(result: dict) -> None:
 def run(args, cfg: Config) -> dict:
     if getattr(args, "render", False):
         raise UsageError("--render: only `yoyo run` records the camera (simulate logs samples)")
+    if args.csv:
+        check_output_path(args.csv, "--csv")
+    from yoyo.tools.rerun_cli import check_rrd_path
+
+    check_rrd_path(args)                       # before the run, not after it
     if args.plant == "mujoco":
         if args.method:
             raise UsageError("--method applies to --plant analytic only")

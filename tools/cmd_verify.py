@@ -7,19 +7,23 @@ each model's yo-yo height y(t) against the plant, and writes the three curves as
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
 import numpy as np
 
 from yoyo.config import Config
-from yoyo.tools.cli import UsageError, positive_float, write_atomic
+from yoyo.tools.cli import check_output_path, positive_float, write_atomic
+
+#: longest --duration [s] (three runs recorded at 1 kHz in memory)
+MAX_DURATION = 3600.0
 
 HELP = "model verification (paper Fig. 7): plant y(t) against the thick and the past models"
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--duration", type=positive_float("--duration"), default=6.0, metavar="S",
+    p.add_argument("--duration", type=positive_float("--duration", MAX_DURATION), default=6.0, metavar="S",
                    help="simulated time [s] (default 6)")
     p.add_argument("--out", metavar="PREFIX", default="verify_model",
                    help="write PREFIX.csv and PREFIX.png (default verify_model)")
@@ -67,14 +71,16 @@ def write_png(path: str, curves: dict, rms: dict, title: str) -> None:
     ax.legend(loc="lower right", fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
     plt.close(fig)
+    write_atomic(path, buf.getvalue())         # whole or not at all, like the CSV
 
 
 def run(args, cfg: Config) -> dict:
     prefix = Path(args.out)
-    if str(prefix.parent) and not prefix.parent.is_dir():
-        raise UsageError(f"--out {args.out}: directory {prefix.parent} does not exist")
+    for suffix in (".csv", ".png"):
+        check_output_path(f"{prefix}{suffix}", "--out")
     res = verify(cfg, args.duration)
     c = res["curves"]
     cols = ("t", "y_plant", "y_thick", "y_past")

@@ -19,7 +19,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["DEFAULT_URL", "add_arguments", "default_rrd_path", "start_run", "finish_run",
+__all__ = ["DEFAULT_URL", "add_arguments", "check_rrd_path", "default_rrd_path", "start_run", "finish_run",
            "log_simulate", "simulate_csv_path"]
 
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
@@ -50,20 +50,26 @@ def default_rrd_path(command: str, runs_dir: str | os.PathLike = "runs") -> Path
     return path
 
 
-def _check_path(args) -> None:
-    from yoyo.tools.cli import UsageError
+def check_rrd_path(args) -> None:
+    """One-line UsageError before recording starts if the ``.rrd`` cannot be written (the
+    Rerun FileSink would otherwise fail in Rust with a traceback)."""
+    from yoyo.tools.cli import UsageError, check_output_path
 
     if getattr(args, "rrd", None):
-        parent = Path(args.rrd).parent
-        if str(parent) and not parent.is_dir():
-            raise UsageError(f"--rrd {args.rrd}: directory {parent} does not exist")
+        check_output_path(args.rrd, "--rrd", regular=True)
+    elif not getattr(args, "no_rerun", False):
+        runs = Path("runs")
+        if runs.exists() and not runs.is_dir():
+            raise UsageError("runs: not a directory (the default --rrd goes to runs/); "
+                             "give --rrd PATH or --no-rerun")
+        check_output_path((runs if runs.is_dir() else Path(".")) / "x.rrd", "--rrd (default runs/)")
 
 
 def start_run(args, cfg, command: str = "run"):
     """A :class:`~yoyo.tools.rerun_log.RunLogger` for the closed loop (None with ``--no-rerun``)."""
     if getattr(args, "no_rerun", False):
         return None
-    _check_path(args)
+    check_rrd_path(args)
     from yoyo.tools.rerun_log import RunLogger, open_recording
 
     rec, path = open_recording(args, command)
@@ -106,7 +112,7 @@ def log_simulate(args, cfg, result: dict, model=None, trajectory=None, csv_path=
     """
     if getattr(args, "no_rerun", False):
         return
-    _check_path(args)
+    check_rrd_path(args)
     import numpy as np
 
     from yoyo.tools import rerun_log as rl

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import reprlib
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
@@ -41,7 +42,32 @@ __all__ = [
 
 
 class ConfigError(ValueError):
-    """A configuration value is missing, unknown or out of range (one-line message)."""
+    """A configuration value is missing, unknown or out of range (one-line message).
+
+    Control characters in the message (a newline in a key typed by the user, say) are escaped,
+    so the message is always one line.
+    """
+
+    def __init__(self, message: str):
+        super().__init__(one_line(str(message)))
+
+
+def one_line(text: str) -> str:
+    """``text`` with every non-printable character escaped (``\\n``, ``\\x00``...): one line."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = 60
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = 6
+_REPR.maxlevel = 2
+
+
+def _show(value: Any) -> str:
+    """A short repr of a (possibly huge or deeply nested) user value for an error message."""
+    return _REPR.repr(value)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -56,8 +82,11 @@ def _number(key: str, value: Any) -> float:
         except ValueError:
             pass
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{key}: expected a number, got {value!r}")
-    value = float(value)
+        raise ConfigError(f"{key}: expected a number, got {_show(value)}")
+    try:
+        value = float(value)
+    except OverflowError:               # an integer beyond the float range
+        raise ConfigError(f"{key}: expected a finite number, got {_show(value)}") from None
     if not math.isfinite(value):
         raise ConfigError(f"{key}: expected a finite number, got {value!r}")
     return value
@@ -77,6 +106,7 @@ def _range(lo: float | None = None, hi: float | None = None, *, lo_open: bool = 
             raise ConfigError(f"{key}: {v:g} is out of range, allowed {left}{lo_s}, {hi_s}{right}")
         return v
     check.__doc__ = f"range {lo}..{hi}"
+    check.spec = {"kind": "number", "lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open}
     return check
 
 
@@ -87,41 +117,51 @@ nonnegative = _range(0.0)
 def _integer(lo: int, hi: int | None = None) -> Callable[[str, Any], int]:
     def check(key: str, value: Any) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{key}: expected an integer, got {value!r}")
+            raise ConfigError(f"{key}: expected an integer, got {_show(value)}")
         if value < lo or (hi is not None and value > hi):
-            raise ConfigError(f"{key}: {value} is out of range, allowed {lo}..{hi or 'inf'}")
+            raise ConfigError(f"{key}: {_show(value)} is out of range, allowed {lo}..{hi or 'inf'}")
         return value
+    check.spec = {"kind": "integer", "lo": lo, "hi": hi}
     return check
 
 
 def _choice(*options: str) -> Callable[[str, Any], str]:
     def check(key: str, value: Any) -> str:
-        if value not in options:
-            raise ConfigError(f"{key}: {value!r} is not allowed, choose one of {', '.join(options)}")
+        if not isinstance(value, str) or value not in options:
+            raise ConfigError(f"{key}: {_show(value)} is not allowed, choose one of {', '.join(options)}")
         return value
+    check.spec = {"kind": "choice", "options": options}
     return check
 
 
 def _optional(inner: Callable[[str, Any], Any]) -> Callable[[str, Any], Any]:
     def check(key: str, value: Any) -> Any:
-        return None if value is None else inner(key, value)
+        try:
+            return None if value is None else inner(key, value)
+        except ConfigError as exc:
+            raise ConfigError(f"{exc} (or null)") from None
+    check.spec = {"kind": "optional", "inner": inner.spec}
     return check
 
 
 def _number_list(min_len: int = 1, max_len: int | None = None) -> Callable[[str, Any], tuple]:
     def check(key: str, value: Any) -> tuple:
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{key}: expected a list of numbers, got {value!r}")
+            raise ConfigError(f"{key}: expected a list of numbers, got {_show(value)}")
         if len(value) < min_len or (max_len is not None and len(value) > max_len):
             raise ConfigError(f"{key}: expected {min_len}..{max_len or 'any'} numbers, got {len(value)}")
         return tuple(_number(f"{key}[{i}]", v) for i, v in enumerate(value))
+    check.spec = {"kind": "list", "min_len": min_len, "max_len": max_len}
     return check
 
 
 def _boolean(key: str, value: Any) -> bool:
     if not isinstance(value, bool):
-        raise ConfigError(f"{key}: expected true or false, got {value!r}")
+        raise ConfigError(f"{key}: expected true or false, got {_show(value)}")
     return value
+
+
+_boolean.spec = {"kind": "bool"}
 
 
 def _check(fn: Callable[[str, Any], Any], default: Any, doc: str) -> Any:
@@ -418,6 +458,47 @@ class Config:
 # Loading
 
 
+#: largest config file read [bytes]
+MAX_CONFIG_BYTES = 1_000_000
+
+
+class DuplicateKeyError(yaml.YAMLError):
+    """A YAML mapping repeats a key (``yaml.safe_load`` would silently keep the last one)."""
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that rejects duplicate keys in a mapping.
+
+    Anchors and aliases are allowed (standard YAML, handy to share one value between ``yoyo.*``
+    and ``model.params.*``): an alias is the same object, not a copy, and every config value is a
+    scalar or a short list, so an alias bomb is rejected by the validators after one look at its
+    top level (error messages print a bounded repr).
+    """
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen: dict = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue                    # `<<: *base` then a key of its own: an override
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    first = seen.get(key)
+                except TypeError:               # unhashable key: SafeLoader's own error follows
+                    break
+                if first is not None:
+                    raise DuplicateKeyError(f"duplicate key {_show(key)} at line "
+                                            f"{key_node.start_mark.line + 1} (first at line "
+                                            f"{first + 1}), allowed once per mapping")
+                seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep=deep)
+
+
+def yaml_load(text: str) -> Any:
+    """``yaml.safe_load`` with duplicate keys rejected (:class:`DuplicateKeyError`)."""
+    return yaml.load(text, Loader=_StrictLoader)
+
+
 def default_config_path() -> Path:
     """The shipped TABLE II config."""
     return Path(str(resources.files("yoyo") / "configs" / "table2.yaml"))
@@ -432,9 +513,13 @@ def parse_override(text: str) -> tuple[str, Any]:
     if not key:
         raise ConfigError(f"--set {text!r}: the key is empty")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
+        value = yaml_load(raw) if raw.strip() else None
+    except DuplicateKeyError as exc:
+        raise ConfigError(f"--set {key}: {exc}") from None
     except yaml.YAMLError:
         value = raw
+    except RecursionError:
+        raise ConfigError(f"--set {key}: the value is nested too deeply") from None
     return key, value
 
 
@@ -452,15 +537,20 @@ def _set_dotted(data: dict, key: str, value: Any) -> None:
     node[parts[-1]] = value
 
 
+def _key(key: Any) -> str:
+    """A mapping key from YAML (normally a string) as shown in a message."""
+    return key if isinstance(key, str) else _show(key)
+
+
 def _build_section(cls: type, name: str, raw: Any) -> Any:
     if raw is None:
         raw = {}
     if not isinstance(raw, dict):
-        raise ConfigError(f"{name}: expected a mapping of keys, got {raw!r}")
+        raise ConfigError(f"{name}: expected a mapping of keys, got {_show(raw)}")
     known = {f.name: f for f in fields(cls)}
-    unknown = sorted(set(raw) - set(known))
+    unknown = sorted(set(raw) - set(known), key=str)       # YAML keys may be numbers, null...
     if unknown:
-        raise ConfigError(f"{name}.{unknown[0]}: unknown key, allowed {', '.join(known)}")
+        raise ConfigError(f"{name}.{_key(unknown[0])}: unknown key, allowed {', '.join(known)}")
     values = {}
     for key, value in raw.items():
         check = known[key].metadata.get("check")
@@ -471,13 +561,13 @@ def _build_section(cls: type, name: str, raw: Any) -> Any:
 def _build(data: Any) -> Config:
     if not isinstance(data, dict):
         raise ConfigError(f"config: expected a mapping of sections, got {type(data).__name__}")
-    unknown = sorted(set(data) - set(_SECTIONS))
+    unknown = sorted(set(data) - set(_SECTIONS), key=str)
     if unknown:
-        raise ConfigError(f"{unknown[0]}: unknown section, allowed {', '.join(_SECTIONS)}")
+        raise ConfigError(f"{_key(unknown[0])}: unknown section, allowed {', '.join(_SECTIONS)}")
     sections = {name: _build_section(cls, name, data.get(name)) for name, cls in _SECTIONS.items()}
     params = sections["model"].params
     if not isinstance(params, dict):
-        raise ConfigError(f"model.params: expected a mapping of yoyo.* keys, got {params!r}")
+        raise ConfigError(f"model.params: expected a mapping of yoyo.* keys, got {_show(params)}")
     checked = _build_section(YoyoParams, "model.params", params)
     sections["model"] = replace(sections["model"],
                                 params={k: getattr(checked, k) for k in params})
@@ -486,16 +576,65 @@ def _build(data: Any) -> Config:
     return cfg
 
 
+#: relative tolerance of "an integer multiple" (control period / plant timestep)
+MULTIPLE_RTOL = 1e-9
+
+
 def _check_consistency(cfg: Config) -> None:
+    """Cross-key rules: combinations of individually valid values that are physically
+    impossible or that the code would silently change (each raises a one-line ConfigError)."""
     for prefix, p in (("yoyo", cfg.yoyo), ("model.params", cfg.model_params)):
         if p.l_w >= 2 * p.r:
             raise ConfigError(f"{prefix}.l_w: {p.l_w:g} m must be smaller than the axle "
                               f"diameter 2 r = {2 * p.r:g} m")
+        if not p.theta_b > math.pi:
+            # theta_b(l) = pi solved for l: (2 l / pi - r)^2 = r^2 + l l_w / pi
+            l_min = math.pi * p.r + 0.25 * math.pi * p.l_w
+            raise ConfigError(f"{prefix}.l: {p.l:g} m is too short to wind: the unwinding angle "
+                              f"theta_b = {p.theta_b:.4g} rad must exceed pi (half a turn), i.e. "
+                              f"l > pi r + pi l_w / 4 = {l_min:.6g} m with {prefix}.r = {p.r:g} m, "
+                              f"{prefix}.l_w = {p.l_w:g} m")
+    o = cfg.observer
+    for i, pole in enumerate(o.poles):
+        if not abs(pole) < 1.0:
+            raise ConfigError(f"observer.poles[{i}]: {pole:g} is not strictly inside the unit "
+                              f"circle, allowed -1 < pole < 1 (the observer error would grow)")
+    poles = list(o.poles)
+    if o.estimate_friction and cfg.model_params.e > 0.0:
+        poles.append(o.friction_pole)
+    outputs = 1 if o.measurement == "timing" else 2
+    worst = max(poles.count(p) for p in poles)
+    if worst > outputs:
+        what = ("observer.poles and observer.friction_pole" if len(poles) > len(o.poles)
+                else "observer.poles")
+        raise ConfigError(f"{what}: {', '.join(f'{p:g}' for p in poles)} repeat a pole {worst} "
+                          f"times, allowed at most {outputs} with observer.measurement="
+                          f"{o.measurement} ({outputs} output{'s' if outputs > 1 else ''}): make "
+                          f"them distinct")
     if cfg.sensor.delay * cfg.sensor.rate > 1e5:
         raise ConfigError("sensor.delay: too many samples of delay at sensor.rate, allowed <= 1e5")
     if cfg.detector.release >= cfg.detector.threshold:
         raise ConfigError(f"detector.release: {cfg.detector.release:g} N must be below "
                           f"detector.threshold = {cfg.detector.threshold:g} N")
+    if cfg.detector.min_width >= cfg.detector.max_width:
+        raise ConfigError(f"detector.min_width: {cfg.detector.min_width:g} s must be below "
+                          f"detector.max_width = {cfg.detector.max_width:g} s (no pulse could be "
+                          f"confirmed)")
+    ts, rate = cfg.plant.timestep, cfg.run.control_rate
+    ratio = 1.0 / (rate * ts)
+    k = round(ratio)
+    if k < 1 or abs(ratio - k) > MULTIPLE_RTOL * k:
+        near = max(1, k)
+        raise ConfigError(f"run.control_rate: the control period 1 / {rate:g} Hz = {1 / rate:g} s "
+                          f"must be an integer multiple of plant.timestep = {ts:g} s (it is "
+                          f"{ratio:.6g} steps), e.g. run.control_rate = {1 / (near * ts):g} Hz")
+    if cfg.sensor.rate > rate * (1.0 + MULTIPLE_RTOL):
+        raise ConfigError(f"sensor.rate: {cfg.sensor.rate:g} Hz must not exceed run.control_rate = "
+                          f"{rate:g} Hz (the robot reads the sensor once per control tick)")
+    if cfg.plant.equality_timeconst < 2.0 * ts * (1.0 - MULTIPLE_RTOL):
+        raise ConfigError(f"plant.equality_timeconst: {cfg.plant.equality_timeconst:g} s must be at "
+                          f"least 2 plant.timestep = {2 * ts:g} s (MuJoCo would silently use "
+                          f"2 timestep instead)")
 
 
 def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> Config:
@@ -508,15 +647,30 @@ def load_config(path: str | Path | None = None, overrides: list[str] | None = No
     """
     path = Path(path) if path is not None else default_config_path()
     try:
-        text = path.read_text()
+        if path.is_dir():
+            raise ConfigError(f"--config {path}: is a directory, expected a YAML file")
+        raw = path.read_bytes()
     except OSError as exc:
         raise ConfigError(f"--config {path}: cannot read ({exc.strerror or exc})") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"--config {path}: {len(raw)} bytes, allowed at most {MAX_CONFIG_BYTES} "
+                          f"(a config is a few kB of YAML)")
     try:
-        data = yaml.safe_load(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"--config {path}: not UTF-8 text (byte {exc.start}), expected a YAML "
+                          f"file") from None
+    try:
+        data = yaml_load(text)
+    except DuplicateKeyError as exc:
+        raise ConfigError(f"--config {path}: {exc}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
         raise ConfigError(f"--config {path}: not valid YAML{where}") from None
+    except RecursionError:
+        raise ConfigError(f"--config {path}: nested too deeply, expected sections of "
+                          f"key: value") from None
     data = {} if data is None else data
     if not isinstance(data, dict):
         raise ConfigError(f"--config {path}: expected a mapping of sections at the top level")
