@@ -16,6 +16,7 @@ import importlib
 import json
 import math
 import os
+import stat
 import sys
 import tempfile
 from pathlib import Path
@@ -111,10 +112,18 @@ def check_output_path(path: str | os.PathLike, flag: str = "", regular: bool = F
     UsageError
         One line naming the flag and the path.
     """
-    path = Path(path)
     what = f"{flag} {path}".strip()
+    if "\x00" in str(path):
+        raise UsageError(f"{what}: a path cannot contain a NUL character")
+    path = Path(path)
     if not str(path) or path.name in ("", ".", ".."):
         raise UsageError(f"{what}: expected a file path")
+    try:
+        os.stat(path)
+    except (FileNotFoundError, NotADirectoryError):
+        pass                                   # (a file used as a directory: said below)
+    except OSError as exc:                     # a name too long, a symlink loop...
+        raise UsageError(f"{what}: {exc.strerror or exc}") from None
     if path.is_dir():
         raise UsageError(f"{what}: is a directory, expected a file path")
     if path.exists() and not path.is_file():
@@ -133,6 +142,16 @@ def check_output_path(path: str | os.PathLike, flag: str = "", regular: bool = F
     os.close(fd)
     os.unlink(tmp)
     return path
+
+
+def _file_mode(target: Path) -> int:
+    """The permission bits for ``target``: its own if it exists, else 0666 less the umask."""
+    try:
+        return stat.S_IMODE(os.stat(target).st_mode)
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
 
 
 def write_atomic(path: str | os.PathLike, text: str | bytes) -> Path:
@@ -161,6 +180,7 @@ def write_atomic(path: str | os.PathLike, text: str | bytes) -> Path:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        os.chmod(tmp, _file_mode(target))       # mkstemp makes 0600; a new file follows the umask
         os.replace(tmp, target)
     except OSError as exc:
         Path(tmp).unlink(missing_ok=True)

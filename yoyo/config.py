@@ -196,7 +196,7 @@ class YoyoParams:
     @property
     def r_s(self) -> float:
         """Fully wound radius [m]: r_s = sqrt(r^2 + l l_w / pi), so that L(theta_b) = l."""
-        return math.sqrt(self.r ** 2 + self.l * self.l_w / math.pi)
+        return math.hypot(self.r, math.sqrt(self.l * self.l_w / math.pi))    # no overflow
 
     @property
     def theta_b(self) -> float:
@@ -586,7 +586,7 @@ def _check_consistency(cfg: Config) -> None:
     for prefix, p in (("yoyo", cfg.yoyo), ("model.params", cfg.model_params)):
         if p.l_w >= 2 * p.r:
             raise ConfigError(f"{prefix}.l_w: {p.l_w:g} m must be smaller than the axle "
-                              f"diameter 2 r = {2 * p.r:g} m")
+                              f"diameter 2 {prefix}.r = {2 * p.r:g} m")
         if not p.theta_b > math.pi:
             # theta_b(l) = pi solved for l: (2 l / pi - r)^2 = r^2 + l l_w / pi
             l_min = math.pi * p.r + 0.25 * math.pi * p.l_w
@@ -646,15 +646,18 @@ def load_config(path: str | Path | None = None, overrides: list[str] | None = No
         With a one-line message naming the file or dotted key and what is allowed.
     """
     path = Path(path) if path is not None else default_config_path()
+    if "\x00" in str(path):
+        raise ConfigError(f"--config {str(path)!r}: a path cannot contain a NUL character")
     try:
         if path.is_dir():
             raise ConfigError(f"--config {path}: is a directory, expected a YAML file")
-        raw = path.read_bytes()
+        with open(path, "rb") as fh:           # bounded: /dev/zero would never end
+            raw = fh.read(MAX_CONFIG_BYTES + 1)
     except OSError as exc:
         raise ConfigError(f"--config {path}: cannot read ({exc.strerror or exc})") from None
     if len(raw) > MAX_CONFIG_BYTES:
-        raise ConfigError(f"--config {path}: {len(raw)} bytes, allowed at most {MAX_CONFIG_BYTES} "
-                          f"(a config is a few kB of YAML)")
+        raise ConfigError(f"--config {path}: more than {MAX_CONFIG_BYTES} bytes, allowed at most "
+                          f"{MAX_CONFIG_BYTES} (a config is a few kB of YAML)")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
