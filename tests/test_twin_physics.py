@@ -5,7 +5,7 @@ import pytest
 
 from yoyo.config import ConfigError, PlantConfig, SensorConfig, load_config
 from yoyo.tools.cmd_simulate import analytic_trajectory
-from yoyo.twin.plant import Plant, PlantWarning
+from yoyo.twin.plant import Plant, PlantError
 from yoyo.twin.simulate import simulate_plant
 
 AE = ["plant.preset=analytic-equivalent"]
@@ -137,7 +137,7 @@ def test_warning_raises_named():
     cfg = load_config(None, AE + ["plant.swing=held"])
     p = Plant.from_config(cfg, "fixed")
     p.data.qvel[0] = np.nan
-    with pytest.raises(PlantWarning, match="mjWARN_BADQ"):
+    with pytest.raises(PlantError, match="mjWARN_BADQ"):
         p.step(1)
 
 

@@ -16,7 +16,8 @@ Stepping is event driven: between events (phase boundaries, the bottom, θ̇ = 0
 advances several steps per call of ``mj_step(m, d, nstep)``, and steps singly only when θ is
 within reach of an event angle, so the per-step Python cost stays small.
 
-MuJoCo warnings (``data.warning``) raise :class:`PlantWarning` naming the warning.
+MuJoCo warnings (``data.warning``) raise :class:`PlantError` naming the warning and, for a
+diverging degree of freedom, the effect and its config keys (:mod:`yoyo.twin.stability`).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 from yoyo.config import Config
 from yoyo.twin.model import PHASE_EQUALITIES, build_model
 
-__all__ = ["Plant", "PlantWarning", "Sensor"]
+__all__ = ["Plant", "PlantError", "Sensor"]
 
 _WARNING_NAMES = {int(getattr(mujoco.mjtWarning, n)): n for n in dir(mujoco.mjtWarning)
                   if n.startswith("mjWARN_")}
@@ -37,7 +38,7 @@ _last_warning_text: list[str] = []
 
 
 def _warning_handler(msg: str) -> None:
-    """Keep MuJoCo's warning text (instead of printing it) for :class:`PlantWarning`."""
+    """Keep MuJoCo's warning text (instead of printing it) for :class:`PlantError`."""
     _last_warning_text.append(str(msg).strip())
     del _last_warning_text[:-5]
 
@@ -45,8 +46,9 @@ def _warning_handler(msg: str) -> None:
 mujoco.set_mju_user_warning(_warning_handler)
 
 
-class PlantWarning(RuntimeError):
-    """MuJoCo raised a warning while stepping the plant (names the warning)."""
+class PlantError(RuntimeError):
+    """The plant is no longer trustworthy: MuJoCo raised a warning while stepping it (the
+    message names the warning and, for a diverging DOF, the effect out of its stable range)."""
 
 
 class SignalPath:
@@ -260,6 +262,46 @@ class Plant:
                     ea[i] = p == ph
             self._phase = ph
 
+    def _mechanical_energy(self) -> tuple[float, float]:
+        """(potential, kinetic) energy of the current qpos, qvel [J] (recomputed, not the
+        value of the last step's forward pass)."""
+        m, d = self.model, self.data
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_energyPos(m, d)
+        mujoco.mj_energyVel(m, d)
+        return float(d.energy[0]), float(d.energy[1])
+
+    def _match_energy(self, before: tuple[float, float]) -> None:
+        """After a phase switch, scale the chain's velocities (all proportional to θ̇) so that
+        the total mechanical energy is what it was before the remap.
+
+        The 1-DOF factor of the module doc keeps the spin energy alone; with the string
+        swinging, twisting or the yo-yo wobbling, the cross terms of the kinetic energy change
+        at the kink too, and a switch out of the transition gained up to ~1e-4 J. Kinetic energy
+        is quadratic in the scale s: KE(s) = a s² + b s + c, from three evaluations."""
+        m, d = self.model, self.data
+        pot, kin1 = self._mechanical_energy()
+        target = before[0] + before[1] - pot
+        idx = [self._v_spin, self._v_pivot, self._v_len, self._v_lever]
+        v = d.qvel
+        vc = v[idx].copy()
+        v[idx] = 0.0
+        mujoco.mj_energyVel(m, d)
+        kin0 = float(d.energy[1])
+        v[idx] = -vc
+        mujoco.mj_energyVel(m, d)
+        kinm = float(d.energy[1])
+        a, b, c = 0.5 * (kin1 + kinm) - kin0, 0.5 * (kin1 - kinm), kin0 - target
+        disc = b * b - 4.0 * a * c
+        scale = 1.0
+        if a > 0.0 and disc >= 0.0:
+            roots = ((-b + math.sqrt(disc)) / (2 * a), (-b - math.sqrt(disc)) / (2 * a))
+            scale = min(roots, key=lambda r: abs(r - 1.0))
+            if abs(scale - 1.0) > 0.1:        # not a kink correction: leave the 1-DOF factor
+                scale = 1.0
+        v[idx] = vc * scale
+        mujoco.mj_energyVel(m, d)                # data.energy: this state's, not a scratch value
+
     def _update_friction(self) -> None:
         self._ctrl[self._u_fric] = self._qpos[self._q_lever]       # R(θ): the lever arm
         if self._twist_coupling:
@@ -297,6 +339,7 @@ class Plant:
         twist = self._twist_coupling * self._e if self._twist_coupling else 0.0
         qfrc = self.data.qfrc_applied
         v_twist = self._v_twist if twist else 0
+        t_start = d.time
         remaining = n
         while remaining > 0:
             th0 = q.item(qs) + q.item(qp)          # .item(): Python floats, cheaper arithmetic
@@ -336,7 +379,7 @@ class Plant:
                 self._apex(t)
         w = self._warning_number
         if w.tobytes() != self._no_warning:      # ~4x cheaper than w.any() per call
-            self._raise_warning(w)
+            self._raise_warning(w, t_start, n)
 
     def _events_between(self, th0, th1, thd0, thd1, k) -> None:
         d = self.data
@@ -354,7 +397,9 @@ class Plant:
         if ph != self._phase:
             before = self._phase
             f = self._f_enter if ph == 1 else 1.0 / self._f_enter
+            e_before = self._mechanical_energy()
             self._set_theta(th1, thd1 * f)
+            self._match_energy(e_before)
             ts = t1 - dt * (1.0 - ((ev[0] if (before == 0 or ph == 0) else ev[2]) - th0) / (th1 - th0))
             self._switches.append({"t": ts, "from": before, "to": ph})
             if before == 1:
@@ -374,10 +419,16 @@ class Plant:
         side = ("right", "transition", "left")[self._phase]
         self._apexes.append({"t": t, "y": y, "climb": climb, "theta": self.theta(), "side": side})
 
-    def _raise_warning(self, w) -> None:
+    def _raise_warning(self, w, t_start: float, n: int) -> None:
+        # (MuJoCo resets mjData after a diverging step, so data.time is no longer the time)
         names = [_WARNING_NAMES.get(i, str(i)) for i in np.flatnonzero(w)]
         text = _last_warning_text[-1] if _last_warning_text else ""
-        raise PlantWarning(f"MuJoCo warning {', '.join(names)} at t = {self.time:.6f} s: {text}")
+        from yoyo.twin.stability import describe_instability
+
+        effect = describe_instability(self.model, self.data, self._dt)
+        raise PlantError(f"MuJoCo warning {', '.join(names)} in t = {t_start:.6f}.."
+                         f"{t_start + n * self._dt:.6f} s: "
+                         + (f"{effect} ({text})" if effect else text))
 
     # -- read accessors (analytic model conventions, SI units) ---------------------------------
 

@@ -13,7 +13,7 @@ from dataclasses import asdict
 import numpy as np
 
 from yoyo.config import Config
-from yoyo.twin.plant import Plant, PlantWarning
+from yoyo.twin.plant import Plant, PlantError
 
 __all__ = ["simulate_plant", "run_plant"]
 
@@ -53,7 +53,7 @@ def run_plant(cfg: Config, duration: float, hand_mode: str = "fixed") -> tuple[P
                                                                  and plant.theta_dot() >= 0.0):
                 status, reason = "rewound", "the string wound up fully: the yo-yo reached the hand"
                 break
-    except PlantWarning as exc:
+    except PlantError as exc:
         status, reason = "warning", str(exc)
         i -= 1
     rows = rows[: i + 1]

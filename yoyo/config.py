@@ -265,8 +265,9 @@ class PlantConfig:
     wobble_stiffness: float = _check(nonnegative, 5e-3,
                                      "tilt stiffness of the spin axis [N m/rad] (0: no wobble DOF)")
     wobble_damping: float = _check(nonnegative, 1e-5, "tilt damping of the spin axis [N m s/rad]")
-    transverse_inertia: float = _check(_range(0.05, 2.0), 0.6,
-                                       "transverse moment of inertia of the yo-yo / J [-]")
+    transverse_inertia: float = _check(_range(0.5, 2.0), 0.6,
+                                       "transverse moment of inertia of the yo-yo / J [-] (at least "
+                                       "0.5, a thin disc: I_x + I_z >= I_y for any rigid body)")
     coulomb_friction: float = _check(nonnegative, 2e-5,
                                      "Coulomb axle friction torque on the spin [N m] (0: off)")
     hand_contact: bool = _check(_boolean, True,
