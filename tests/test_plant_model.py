@@ -77,7 +77,8 @@ def random_plant_overrides(rng: np.random.Generator) -> list[str]:
             f"plant.hand_contact={'true' if rng.random() < 0.7 else 'false'}",
             f"plant.preset={'full' if rng.random() < 0.8 else 'analytic-equivalent'}"]
     ts = float(rng.choice([1.25e-4, 2.5e-4, 5e-4]))
-    out += [f"plant.timestep={ts!r}", f"plant.equality_timeconst={max(2 * ts, DEFAULTS['equality_timeconst'])!r}"]
+    tc = max(2 * ts, DEFAULTS["equality_timeconst"])
+    out += [f"plant.timestep={ts!r}", f"plant.equality_timeconst={tc!r}"]
     return out
 
 
