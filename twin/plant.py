@@ -297,7 +297,7 @@ class Plant:
         if a > 0.0 and disc >= 0.0:
             roots = ((-b + math.sqrt(disc)) / (2 * a), (-b - math.sqrt(disc)) / (2 * a))
             scale = min(roots, key=lambda r: abs(r - 1.0))
-            if abs(scale - 1.0) > 0.1:        # not a kink correction: leave the 1-DOF factor
+            if not 0.0 < scale < 2.0:          # no same-direction solution: keep the 1-DOF factor
                 scale = 1.0
         v[idx] = vc * scale
         mujoco.mj_energyVel(m, d)                # data.energy: this state's, not a scratch value
