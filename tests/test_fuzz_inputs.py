@@ -163,29 +163,25 @@ def test_deeply_nested_set_value_is_one_short_line():
 
 # -- command-line arguments of every subcommand ---------------------------------------------------
 
-COMMON_FLAGS = ["--config", "--set", "--json"]
-FLAGS = {
-    "run": ["--duration", "--plant", "--no-progress", "--rrd", "--spawn", "--connect", "--no-rerun",
-            "--render"],
-    "simulate": ["--plant", "--duration", "--method", "--csv", "--rrd", "--spawn", "--connect",
-                 "--no-rerun", "--render"],
-    "bench": ["--repeat"],
-    "config": ["--markdown"],
-    "verify-model": ["--duration", "--out"],
-}
+def _flags() -> dict[str, list[str]]:
+    """Every subcommand's flags, from the parser itself (a new subcommand is fuzzed too)."""
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    return {name: sorted({o for a in p._actions for o in a.option_strings if o not in ("-h", "--help")})
+            for name, p in sub.choices.items()}
+
+
+FLAGS = _flags()
 VALUES = st.sampled_from(["1", "0", "-1", "nan", "inf", "-inf", "1e400", "1e-300", "abc", "",
                           "mujoco", "analytic", "rk4", "RK45", "x=1", "yoyo.m=0.05", "--",
                           "/dev/full", "/proc/x", "/nonexistent/x", ".", "..", "\n", "é",
                           "10000000000", "3.5", "0x10", "1_0"]) | st.text(max_size=12)
 
 
-def test_every_subcommand_has_flags_listed():
+def test_every_subcommand_takes_the_common_flags():
     assert set(FLAGS) == set(SUBCOMMANDS)
-    parser = cli.build_parser()
-    sub = next(a for a in parser._actions if a.dest == "command")
-    for name, p in sub.choices.items():
-        flags = {o for a in p._actions for o in a.option_strings if o not in ("-h", "--help")}
-        assert flags == set(FLAGS[name]) | set(COMMON_FLAGS), name
+    for name, flags in FLAGS.items():
+        assert {"--config", "--set", "--json"} <= set(flags), name
 
 
 @settings(max_examples=examples(300))
@@ -193,8 +189,7 @@ def test_every_subcommand_has_flags_listed():
 def test_any_argv(cmd, data):
     """Random flags and values for each subcommand: parsed (the subcommand's work replaced by a
     stub, so that no physics runs) or one line, exit 2."""
-    flags = FLAGS[cmd] + COMMON_FLAGS
-    tokens = data.draw(st.lists(st.sampled_from(flags) | VALUES, max_size=6), label="argv")
+    tokens = data.draw(st.lists(st.sampled_from(FLAGS[cmd]) | VALUES, max_size=6), label="argv")
     fuzz_case()
     mod = __import__(SUBCOMMANDS[cmd], fromlist=["run"])
     with scratch_dir() as d, contextlib.chdir(d):      # relative --json paths land in d
@@ -209,7 +204,7 @@ BAD_DURATIONS = st.sampled_from(["0", "-1", "-0", "nan", "inf", "-inf", "1e400",
 
 
 @settings(max_examples=examples(120))
-@given(cmd=st.sampled_from(["run", "simulate", "verify-model"]), value=BAD_DURATIONS)
+@given(cmd=st.sampled_from(["run", "simulate", "verify-model", "soak"]), value=BAD_DURATIONS)
 def test_bad_durations(cmd, value):
     fuzz_case()
     code, _, err = _run([cmd, "--duration", value])

@@ -30,6 +30,7 @@ SUBCOMMANDS = {
     "bench": "yoyo.tools.bench",
     "config": "yoyo.tools.cmd_config",
     "verify-model": "yoyo.tools.cmd_verify",
+    "soak": "yoyo.tools.cmd_soak",
 }
 
 

@@ -150,9 +150,10 @@ def _run_closed_loop(cfg: Config, duration: float, plant: str, progress: bool, l
     x0[4] = throw * (1.0 + cfg.observer.initial_speed_error)
     obs.reinitialise(x0)
     ctrl = EnergyController(cfg.control, cfg.model_params, theta_bottom=obs.theta_bottom)
-    # hand encoder history, to read y_t at a (past) event time
+    # hand encoder history, to read y_t at a (past) event time; the last ENCODER_HISTORY s at least
     enc_t: list[float] = []
     enc_y: list[float] = []
+    enc_keep = max(1, int(ENCODER_HISTORY / dt_c))
     events: list[dict] = []
     status, reason = "ok", ""
     n_ticks = int(round(duration / dt_c))
@@ -193,6 +194,8 @@ def _run_closed_loop(cfg: Config, duration: float, plant: str, progress: bool, l
         t = plant_obj.time
         enc_t.append(t)
         enc_y.append(plant_obj.hand_position())
+        if len(enc_t) >= 2 * enc_keep:          # only the recent past is read: bounded memory
+            del enc_t[:enc_keep], enc_y[:enc_keep]
         f = sensor.update()
         y_hist = (y_hist[1], y_hist[2], enc_y[-1])
         v_hist = (v_hist[1], v_hist[2], float(obs.x[3]))
@@ -256,6 +259,10 @@ def _run_closed_loop(cfg: Config, duration: float, plant: str, progress: bool, l
         sys.stderr.write("\n")
     return _result(cfg, duration, plant, plant_obj, events, status, reason, ctrl)
 
+
+#: hand-encoder history kept for reading y_t at an event time [s] (events are used within
+#: observer.pairing_window <= 1 s of detection, and detected within detector.max_width <= 10 s)
+ENCODER_HISTORY = 30.0
 
 #: |θ̂ - θ_b - π/2| at the model's own pulse beyond which a paired pulse is self-induced [rad]
 SELF_INDUCED_GAP = 1.0
