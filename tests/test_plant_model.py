@@ -21,9 +21,16 @@
      1e-4 J with the string swinging; fixed in ``Plant._match_energy``).
    - *Under hand forces* the bookkeeping of W_hand is first order in the timestep (the servo's
      damping acts implicitly, the elastic string snaps taut after slack under 5 N jerks): D's
-     rise was measured to halve with the timestep, 1.3e-3 J at 5e-4 s. There the bound is
-     ``RUNAWAY_TOL`` = 0.05 m g l (2.3e-3 J): it catches an instability or an energy source
-     (test_energy_book_sees_an_energy_source), not a small gain.
+     rise was measured to halve with the timestep, 1.3e-3 J at 5e-4 s. There the bound is on
+     the rise within any 1 s (``WINDOW``; a source gains steadily, bookkeeping errors of
+     either sign do not add up in a window): ``RUNAWAY_TOL`` = 0.05 m g l (2.3e-3 J). It
+     catches an instability or an energy source (test_energy_book_sees_an_energy_source),
+     not a small gain.
+
+   A plant that leaves its valid range stops with a :class:`PlantError` naming the effect
+   (``TILT_LIMIT``: strong ``plant.twist_coupling`` with a weakly damped wobble or twist can
+   pump the yo-yo over; it is said, not silently simulated): such a seed passes if the message
+   names the effect, and its energy is checked up to the stop. A MuJoCo warning always fails.
 
 2. **The edges of every plant.* range**: each numeric key at its lowest and highest allowed
    value (or, with no upper bound, 1e6 x its default) either runs 1 s cleanly or stops with a
@@ -38,6 +45,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+from collections import deque
 
 import numpy as np
 import pytest
@@ -56,8 +64,9 @@ _Y = load_config().yoyo
 MGL = _Y.m * _Y.g * _Y.l
 #: energy the plant may appear to gain with no input [J] (module doc)
 ENERGY_TOL = 1e-4 * MGL
-#: bound on the residual's rise under random hand forces [J] (module doc)
+#: bound on the residual's rise within any WINDOW s under random hand forces [J] (module doc)
 RUNAWAY_TOL = 0.05 * MGL
+WINDOW = 1.0
 
 DEFAULTS = dataclasses.asdict(load_config().plant)
 
@@ -101,6 +110,8 @@ class EnergyBook:
         self.start = self.stored()
         self.lowest = 0.0
         self.max_rise = 0.0
+        self.max_window_rise = 0.0
+        self._window: deque = deque()
         self.kd = plant.cfg.hand.kd
         self._q = (d.qpos[self.q_hand] if self.hand else 0.0, d.qpos[self.twist[0]] if self.twist else 0.0)
         self._v = d.qvel[self.v_hand] if self.hand else 0.0
@@ -127,6 +138,14 @@ class EnergyBook:
         resid = self.stored() - self.start - self.work
         self.lowest = min(self.lowest, resid)
         self.max_rise = max(self.max_rise, resid - self.lowest)
+        # the rise within the last WINDOW seconds (a monotonic deque of the window's minimum)
+        t, w = self.p.time, self._window
+        while w and w[-1][1] >= resid:
+            w.pop()
+        w.append((t, resid))
+        while w[0][0] < t - WINDOW:
+            w.popleft()
+        self.max_window_rise = max(self.max_window_rise, resid - w[0][1])
         return resid
 
 
@@ -138,17 +157,25 @@ def run_random_plant(seed: int, seconds: float, hand_mode: str = "force") -> dic
     book = EnergyBook(plant)
     n = int(round(seconds / plant.timestep))
     t_next, force = 0.0, 0.0
+    stopped = None
     for _ in range(n):
         if hand_mode == "force" and plant.time >= t_next:
             force = rng.uniform(-MAX_FORCE, MAX_FORCE)
             t_next = plant.time + rng.uniform(0.02, 0.3)
             plant.set_hand_force(force)
-        plant.step(1)                  # raises PlantError on any MuJoCo warning counter
+        try:
+            plant.step(1)              # raises PlantError on any MuJoCo warning counter
+        except PlantError as exc:
+            assert "MuJoCo warning" not in str(exc), (seed, str(exc))
+            assert "out of its stable range" in str(exc) and "plant." in str(exc), str(exc)
+            stopped = str(exc)
+            break
         d = plant.data
         assert np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)), (seed, plant.time)
         assert not d.warning.number.any()
         book.after_step()
     return {"overrides": overrides, "max_rise": book.max_rise, "work": book.work,
+            "max_window_rise": book.max_window_rise, "stopped": stopped, "t_end": plant.time,
             "bottoms": len(plant.bottoms), "dissipated": -book.lowest}
 
 
@@ -161,16 +188,16 @@ def test_random_plant_without_input(seed):
 @pytest.mark.parametrize("seed", SEEDS)
 def test_random_plant_under_random_hand_forces(seed):
     res = run_random_plant(seed, DEFAULT_SECONDS)
-    assert res["max_rise"] <= RUNAWAY_TOL, res
+    assert res["max_window_rise"] <= RUNAWAY_TOL, res
 
 
 @pytest.mark.full
 @pytest.mark.parametrize("seed", SEEDS)
 def test_random_plant_10s(seed):
     res = run_random_plant(seed, FULL_SECONDS, hand_mode="fixed")
-    assert res["bottoms"] >= 5 and res["max_rise"] <= ENERGY_TOL, res
+    assert (res["stopped"] or res["bottoms"] >= 5) and res["max_rise"] <= ENERGY_TOL, res
     res = run_random_plant(seed, FULL_SECONDS)
-    assert res["max_rise"] <= RUNAWAY_TOL, res
+    assert res["max_window_rise"] <= RUNAWAY_TOL, res
 
 
 def test_energy_book_sees_an_energy_source():
@@ -185,7 +212,7 @@ def test_energy_book_sees_an_energy_source():
         for _ in range(int(1.5 / plant.timestep)):
             plant.step(1)
             book.after_step()
-        assert book.max_rise > tol, (mode, book.max_rise)
+        assert (book.max_rise if mode == "fixed" else book.max_window_rise) > tol, mode
 
 
 # -- the edges of every plant.* range ---------------------------------------------------------
@@ -240,15 +267,15 @@ def test_plant_range_edges_run_or_name_the_effect(key, value):
 
 
 def test_instability_names_the_effect_and_the_timestep():
-    """A plant that diverges stops with a PlantError naming the effect (the joint whose
-    acceleration blew up, from MuJoCo's warning) and plant.timestep. 5 ms is 20x the default
-    step: the full plant with the hand clamped diverges in its first bounces."""
+    """A plant that diverges stops with a PlantError naming the effect and plant.timestep.
+    5 ms is 20x the default step: the full plant with the hand clamped diverges in its first
+    bounces (the wobble grows past TILT_LIMIT before MuJoCo's acceleration check trips)."""
     ts = 0.005
     cfg = load_config(overrides=[f"plant.timestep={ts}", f"plant.equality_timeconst={2 * ts}",
                                  f"run.control_rate={1 / ts}", f"sensor.rate={1 / ts}"])
     plant = Plant.from_config(cfg, hand_mode="fixed")
-    with pytest.raises(PlantError, match=r"out of its stable range at plant\.timestep = 0\.005 s: "
-                                         r"change .*plant\.|yoyo\.") as info:
+    with pytest.raises(PlantError, match=r"out of its stable range .* change .*plant\..*"
+                                         r"plant\.timestep = 0\.005 s") as info:
         for _ in range(int(3.0 / ts)):
             plant.step(1)
-    assert "\n" not in str(info.value).split(" (")[0]
+    assert "\n" not in str(info.value)

@@ -30,7 +30,7 @@ import numpy as np
 from yoyo.config import Config
 from yoyo.twin.model import PHASE_EQUALITIES, build_model
 
-__all__ = ["Plant", "PlantError", "Sensor"]
+__all__ = ["Plant", "PlantError", "Sensor", "TILT_LIMIT"]
 
 _WARNING_NAMES = {int(getattr(mujoco.mjtWarning, n)): n for n in dir(mujoco.mjtWarning)
                   if n.startswith("mjWARN_")}
@@ -44,6 +44,11 @@ def _warning_handler(msg: str) -> None:
 
 
 mujoco.set_mju_user_warning(_warning_handler)
+
+
+#: largest tilt of the spin axis the plant models [rad] (the string winds between the discs;
+#: ``plant.initial_tilt`` has the same range): beyond it the wobble has left its valid range
+TILT_LIMIT = 0.5
 
 
 class PlantError(RuntimeError):
@@ -183,6 +188,7 @@ class Plant:
         self._v_spin, self._v_pivot = jv["spin"], jv["pivot"]
         self._v_len, self._v_lever = jv["length"], jv["lever"]
         self._v_twist = jv.get("twist")
+        self._q_tilt = jq.get("tilt")
         self._eq_ids = [[m.equality(n).id for n in names] for names in PHASE_EQUALITIES]
         self._u_fric = m.actuator("spin_friction").id
         self._u_servo = m.actuator("hand_servo").id if self.effects.hand_free else None
@@ -380,6 +386,10 @@ class Plant:
         w = self._warning_number
         if w.tobytes() != self._no_warning:      # ~4x cheaper than w.any() per call
             self._raise_warning(w, t_start, n)
+        if self._q_tilt is not None and abs(q.item(self._q_tilt)) > TILT_LIMIT:
+            from yoyo.twin.stability import describe_invalid_tilt
+
+            raise PlantError(describe_invalid_tilt(q.item(self._q_tilt), TILT_LIMIT, d.time, dt))
 
     def _events_between(self, th0, th1, thd0, thd1, k) -> None:
         d = self.data

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import mujoco
 
-__all__ = ["JOINT_EFFECTS", "describe_instability"]
+__all__ = ["JOINT_EFFECTS", "describe_instability", "describe_invalid_tilt"]
 
 #: joint of models/yoyo.xml -> (effect, the config keys that set its dynamics)
 JOINT_EFFECTS = {
@@ -54,3 +54,12 @@ def describe_instability(model: mujoco.MjModel, data: mujoco.MjData, timestep: f
         return (f"{effect} (joint {name}) is out of its stable range at plant.timestep = "
                 f"{timestep:g} s: change {keys} or lower plant.timestep")
     return ""
+
+
+def describe_invalid_tilt(tilt: float, limit: float, t: float, timestep: float) -> str:
+    """The message for a spin axis tilted beyond what the plant models (the yo-yo turning over:
+    an undamped wobble or string twist pumped by the axle friction, ``plant.twist_coupling``)."""
+    return (f"the wobble (joint tilt) is out of its stable range at t = {t:.6f} s: |tilt| = "
+            f"{abs(tilt):.3g} rad > {limit:g} rad (the yo-yo turns over): change "
+            f"plant.wobble_stiffness, plant.wobble_damping, plant.twist_coupling, "
+            f"plant.twist_damping or lower plant.timestep = {timestep:g} s")
