@@ -189,6 +189,7 @@ class Plant:
         self._v_len, self._v_lever = jv["length"], jv["lever"]
         self._v_twist = jv.get("twist")
         self._q_tilt = jq.get("tilt")
+        self._v_swing = np.array([jv[n] for n in ("swing", "swing_out") if n in jv], dtype=int)
         self._eq_ids = [[m.equality(n).id for n in names] for names in PHASE_EQUALITIES]
         self._u_fric = m.actuator("spin_friction").id
         self._u_servo = m.actuator("hand_servo").id if self.effects.hand_free else None
@@ -277,35 +278,60 @@ class Plant:
         mujoco.mj_energyVel(m, d)
         return float(d.energy[0]), float(d.energy[1])
 
-    def _match_energy(self, before: tuple[float, float]) -> None:
-        """After a phase switch, scale the chain's velocities (all proportional to θ̇) so that
-        the total mechanical energy is what it was before the remap.
-
-        The 1-DOF factor of the module doc keeps the spin energy alone; with the string
-        swinging, twisting or the yo-yo wobbling, the cross terms of the kinetic energy change
-        at the kink too, and a switch out of the transition gained up to ~1e-4 J. Kinetic energy
-        is quadratic in the scale s: KE(s) = a s² + b s + c, from three evaluations."""
+    def _momenta(self) -> np.ndarray:
+        """Generalised momenta M(q) v of the current state (positions forwarded)."""
         m, d = self.model, self.data
-        pot, kin1 = self._mechanical_energy()
-        target = before[0] + before[1] - pot
-        idx = [self._v_spin, self._v_pivot, self._v_len, self._v_lever]
+        mujoco.mj_fwdPosition(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        return M @ d.qvel, M
+
+    def _match_energy(self, before: tuple[float, float], p_before: np.ndarray) -> None:
+        """After a phase switch: keep the string angle's momentum and the total mechanical
+        energy, as the analytic model's ``model.switch=smooth`` does (its other DOF, the hand,
+        and the plant's extra effects keep their velocities).
+
+        The remap (module doc) puts the chain on the new phase's manifold with θ̇ scaled by the
+        1-DOF factor; the chain's velocities are then scaled by s and the swing velocities
+        chosen so that their momenta (M v)_o are what they were before the switch,
+        v_o(s) = M_oo⁻¹ (p_o − s M_oc c). The kinetic energy is quadratic in s; s solves
+        KE(s) = E_before − PE_after (the root nearest 1). Without this the switch out of the
+        transition gained up to ~1e-4 J with the string swinging or the yo-yo wobbling."""
+        m, d = self.model, self.data
+        _, M = self._momenta()
+        mujoco.mj_energyPos(m, d)
+        target = before[0] + before[1] - float(d.energy[0])
+        chain = np.array([self._v_spin, self._v_pivot, self._v_len, self._v_lever])
+        other = self._v_swing                  # the string angle(s): their momenta are kept
         v = d.qvel
-        vc = v[idx].copy()
-        v[idx] = 0.0
-        mujoco.mj_energyVel(m, d)
-        kin0 = float(d.energy[1])
-        v[idx] = -vc
-        mujoco.mj_energyVel(m, d)
-        kinm = float(d.energy[1])
-        a, b, c = 0.5 * (kin1 + kinm) - kin0, 0.5 * (kin1 - kinm), kin0 - target
-        disc = b * b - 4.0 * a * c
+        c = v[chain].copy()
+        if other.size:
+            Moo = M[np.ix_(other, other)]
+            Moc_c = M[np.ix_(other, chain)] @ c
+            p_o = p_before[other]
+            try:
+                a0 = np.linalg.solve(Moo, p_o)
+                a1 = np.linalg.solve(Moo, Moc_c)
+            except np.linalg.LinAlgError:
+                a0, a1 = v[other].copy(), np.zeros(other.size)
+
+        def velocities(s: float) -> np.ndarray:
+            out = v.copy()
+            out[chain] = s * c
+            if other.size:
+                out[other] = a0 - s * a1
+            return out
+
+        ke = [0.5 * float(u @ M @ u) for u in (velocities(0.0), velocities(1.0), velocities(-1.0))]
+        qa, qb, qc = 0.5 * (ke[1] + ke[2]) - ke[0], 0.5 * (ke[1] - ke[2]), ke[0] - target
+        disc = qb * qb - 4.0 * qa * qc
         scale = 1.0
-        if a > 0.0 and disc >= 0.0:
-            roots = ((-b + math.sqrt(disc)) / (2 * a), (-b - math.sqrt(disc)) / (2 * a))
+        if qa > 0.0 and disc >= 0.0:
+            roots = ((-qb + math.sqrt(disc)) / (2 * qa), (-qb - math.sqrt(disc)) / (2 * qa))
             scale = min(roots, key=lambda r: abs(r - 1.0))
             if not 0.0 < scale < 2.0:          # no same-direction solution: keep the 1-DOF factor
                 scale = 1.0
-        v[idx] = vc * scale
+        v[:] = velocities(scale)
         mujoco.mj_energyVel(m, d)                # data.energy: this state's, not a scratch value
 
     def _update_friction(self) -> None:
@@ -358,7 +384,11 @@ class Plant:
             else:
                 dist = th0 - e2 if th0 > e2 else (th0 - e1 if th0 > e1 else (th0 - e0 if th0 > e0 else -1.0))
             if dist < 0.0:
-                k = remaining
+                # no event ahead, but θ̇ may reverse (an apex) and bring one back: the time to
+                # stop at 100 rad/s^2 plus the time to come back to the nearest event angle
+                back = min(abs(th0 - e0), abs(th0 - e1), abs(th0 - e2))
+                k = int((abs(thd0) * 0.01 + math.sqrt(back * 0.01)) / dt)
+                k = 1 if k < 1 else (remaining if k > remaining else k)
             else:
                 a = 0.5 * dist / (abs(thd0) * dt + 1e-300)
                 b = math.sqrt(dist * 0.01) / dt
@@ -408,8 +438,9 @@ class Plant:
             before = self._phase
             f = self._f_enter if ph == 1 else 1.0 / self._f_enter
             e_before = self._mechanical_energy()
+            p_before, _ = self._momenta()
             self._set_theta(th1, thd1 * f)
-            self._match_energy(e_before)
+            self._match_energy(e_before, p_before)
             ts = t1 - dt * (1.0 - ((ev[0] if (before == 0 or ph == 0) else ev[2]) - th0) / (th1 - th0))
             self._switches.append({"t": ts, "from": before, "to": ph})
             if before == 1:
