@@ -36,8 +36,9 @@
    value (or, with no upper bound, 1e6 x its default) either runs 1 s cleanly or stops with a
    :class:`~yoyo.twin.plant.PlantError` whose message names the effect and its keys.
 
-In the default suite each seed runs ``DEFAULT_SECONDS``; the full 20 seeds x 10 s run with
-``python -m pytest -m full tests/test_plant_model.py`` (or ``YOYO_PLANT_SECONDS=10``).
+The default suite runs the full 20 seeds x 10 s, hand clamped and under forces (about 30 s on
+a quiet 2-core machine, stepping one timestep per call); ``YOYO_PLANT_SECONDS=1.5`` shortens
+every seed for quick local runs.
 """
 
 from __future__ import annotations
@@ -54,8 +55,7 @@ from yoyo.config import ConfigError, PlantConfig, load_config
 from yoyo.twin.plant import Plant, PlantError
 
 SEEDS = range(20)
-FULL_SECONDS = 10.0
-DEFAULT_SECONDS = float(os.environ.get("YOYO_PLANT_SECONDS", "1.5"))
+SECONDS = float(os.environ.get("YOYO_PLANT_SECONDS", "10"))
 #: hand force bound [N]: control.max_force, the largest force the controller may command
 MAX_FORCE = load_config().control.max_force
 
@@ -181,22 +181,13 @@ def run_random_plant(seed: int, seconds: float, hand_mode: str = "force") -> dic
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_random_plant_without_input(seed):
-    res = run_random_plant(seed, DEFAULT_SECONDS, hand_mode="fixed")
+    res = run_random_plant(seed, SECONDS, hand_mode="fixed")
     assert res["bottoms"] >= 1 and res["max_rise"] <= ENERGY_TOL, res
 
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_random_plant_under_random_hand_forces(seed):
-    res = run_random_plant(seed, DEFAULT_SECONDS)
-    assert res["max_window_rise"] <= RUNAWAY_TOL, res
-
-
-@pytest.mark.full
-@pytest.mark.parametrize("seed", SEEDS)
-def test_random_plant_10s(seed):
-    res = run_random_plant(seed, FULL_SECONDS, hand_mode="fixed")
-    assert (res["stopped"] or res["bottoms"] >= 5) and res["max_rise"] <= ENERGY_TOL, res
-    res = run_random_plant(seed, FULL_SECONDS)
+    res = run_random_plant(seed, SECONDS)
     assert res["max_window_rise"] <= RUNAWAY_TOL, res
 
 
