@@ -11,7 +11,7 @@ from yoyo.tools.cli import main
     (["simulate", "--set", "yoyo.r=-1"], "yoyo.r: -1 is out of range"),
     (["simulate", "--set", "plant.swing=loose"], "plant.swing: 'loose' is not allowed"),
     (["simulate", "--plant", "foo"], "invalid choice: 'foo'"),
-    (["run", "--duration", "-1"], "--duration must be > 0"),
+    (["run", "--duration", "-1"], "--duration must be in"),
     (["run", "--duration", "abc"], "--duration must be a number"),
     (["simulate", "--config", "/nonexistent.yaml"], "cannot read"),
     (["simulate", "--json", "/nonexistent-dir/out.json"], "directory /nonexistent-dir does not exist"),

@@ -5,11 +5,15 @@ from __future__ import annotations
 from yoyo.config import Config
 from yoyo.tools.cli import positive_float
 
+#: longest --duration [s] (a day simulated; the run keeps per-tick encoder history)
+MAX_DURATION = 86400.0
+
 HELP = "closed-loop gravity-pull, blind (force sensor only), on the MuJoCo plant"
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--duration", type=positive_float("--duration"), default=30.0, metavar="S",
+    p.add_argument("--duration", type=positive_float("--duration", hi=MAX_DURATION), default=30.0,
+                   metavar="S",
                    help="simulated time [s] (default 30)")
     p.add_argument("--plant", choices=("mujoco", "analytic"), default="mujoco",
                    help="the real plant (default mujoco; analytic = the model itself, for checks)")
@@ -50,7 +54,7 @@ def run(args, cfg: Config) -> dict:
         from yoyo.tools.cli import check_output_path
         from yoyo.tools.runlogs import SensorLogger
 
-        check_output_path("--sensor-log", args.sensor_log)
+        check_output_path(args.sensor_log, "--sensor-log")
         hooks.append(SensorLogger(args.sensor_log))
     logger = start_run(args, cfg, "run")
     res = run_closed_loop(cfg, args.duration, plant=args.plant, progress=args.progress, logger=logger,

@@ -9,15 +9,21 @@ import numpy as np
 from yoyo.config import Config
 from yoyo.tools.cli import UsageError, check_output_path, nonnegative_float, positive_float, write_atomic
 
+#: --method choices: the fixed-step RK4 and the solve_ivp methods
+METHODS = ("rk4", "RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+
+#: longest --duration [s] (the run is recorded at 1 kHz in memory)
+MAX_DURATION = 3600.0
+
 HELP = "open-loop run (hand held fixed) of the analytic model or the MuJoCo plant"
 
 
 def add_arguments(p) -> None:
     p.add_argument("--plant", choices=("analytic", "mujoco"), default="analytic",
                    help="which yo-yo to run (default: analytic)")
-    p.add_argument("--duration", type=positive_float("--duration"), default=6.0,
+    p.add_argument("--duration", type=positive_float("--duration", hi=MAX_DURATION), default=6.0,
                    metavar="S", help="simulated time [s] (default 6)")
-    p.add_argument("--method", default=None,
+    p.add_argument("--method", default=None, choices=METHODS,
                    help="analytic integrator: rk4 or a solve_ivp method (default: rk4 with theta_s "
                         "held, Radau with theta_s free)")
     p.add_argument("--csv", metavar="PATH", help="also write the sampled trajectory as CSV")
@@ -89,10 +95,13 @@ def run(args, cfg: Config) -> dict:
         raise UsageError("--render: only `yoyo run` records the camera (simulate logs samples)")
     for flag in ("sensor_log", "mocap_log", "csv"):
         if getattr(args, flag):
-            check_output_path(f"--{flag.replace('_', '-')}", getattr(args, flag))
+            check_output_path(getattr(args, flag), f"--{flag.replace('_', '-')}")
     if args.sensor_log and cfg.sensor.rate > 1000.0 and args.plant == "mujoco":
         raise UsageError(f"--sensor-log: sensor.rate {cfg.sensor.rate:g} Hz is above the MuJoCo "
                          "plant's 1 kHz recording rate, allowed <= 1000")
+    from yoyo.tools.rerun_cli import check_rrd_path
+
+    check_rrd_path(args)                       # before the run, not after it
     if args.plant == "mujoco":
         if args.method:
             raise UsageError("--method applies to --plant analytic only")

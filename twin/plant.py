@@ -7,9 +7,9 @@ by name, in the analytic model's conventions (:mod:`yoyo.twin.base`). It satisfi
 
 In the chain θ = ψ + φ (spin hinge + pivot hinge). A phase switch sets ``eq_active`` and remaps
 the chain's joint positions and velocities onto the new phase's constraint manifold with θ and
-every other coordinate kept; θ̇ is scaled so that the spin kinetic energy
-½(J + m|∂c/∂θ|²)θ̇² is continuous (the centre's velocity map has an O(l_w/2π) kink there; this
-is the analytic model's ``model.switch=smooth`` for the 1-DOF case).
+every other coordinate kept; the chain's velocities are then scaled, and the string angle's set
+to keep its momentum, so that the total mechanical energy is continuous (the centre's velocity
+map has an O(l_w/2π) kink there): the analytic model's ``model.switch=smooth``.
 
 Stepping is event driven: between events (phase boundaries, the bottom, θ̇ = 0) the plant
 advances several steps per call of ``mj_step(m, d, nstep)``, and steps singly only when θ is
@@ -17,7 +17,9 @@ within reach of an event angle, so the per-step Python cost stays small.
 
 After every :meth:`MujocoPlant.step` the MuJoCo warning counters (``data.warning``) are compared
 with their state before it, as dm_control's ``check_invalid_state()`` does; a new warning raises
-:class:`~yoyo.twin.base.PlantError` naming it. Building the first plant routes MuJoCo's warning
+:class:`~yoyo.twin.base.PlantError` naming it and, for a diverging degree of freedom, the effect
+and its config keys (:mod:`yoyo.twin.stability`); so does a spin axis tilted beyond
+:data:`TILT_LIMIT`. Building the first plant routes MuJoCo's warning
 text into that error (``mujoco.set_mju_user_warning``) instead of stdout and ``MUJOCO_LOG.TXT``.
 """
 
@@ -35,7 +37,7 @@ from yoyo.twin.base import PlantError, Reading
 from yoyo.twin.model import PHASE_EQUALITIES, build_model
 from yoyo.twin.sensor import ForceSensor
 
-__all__ = ["MujocoPlant", "PlantError"]
+__all__ = ["MujocoPlant", "PlantError", "TILT_LIMIT"]
 
 _WARNING_NAMES = {int(getattr(mujoco.mjtWarning, n)): n for n in dir(mujoco.mjtWarning)
                   if n.startswith("mjWARN_")}
@@ -46,6 +48,11 @@ _handler_installed = False
 def _keep_warning_text(msg: str) -> None:
     _warning_text.append(str(msg).strip())
     del _warning_text[:-5]
+
+
+#: largest tilt of the spin axis the plant models [rad] (the string winds between the discs;
+#: ``plant.initial_tilt`` has the same range): beyond it the wobble has left its valid range
+TILT_LIMIT = 0.5
 
 
 def _route_warnings() -> None:
@@ -90,6 +97,8 @@ class MujocoPlant:
         self._v_spin, self._v_pivot = jv["spin"], jv["pivot"]
         self._v_len, self._v_lever = jv["length"], jv["lever"]
         self._v_twist = jv.get("twist")
+        self._q_tilt = jq.get("tilt")
+        self._v_swing = np.array([jv[n] for n in ("swing", "swing_out") if n in jv], dtype=int)
         self._eq_ids = [[m.equality(n).id for n in names] for names in PHASE_EQUALITIES]
         self._u_fric = m.actuator("spin_friction").id
         self._u_servo = m.actuator("hand_servo").id if self.enabled.hand_free else None
@@ -154,6 +163,71 @@ class MujocoPlant:
                     ea[i] = p == ph
             self._phase = ph
 
+    def _mechanical_energy(self) -> tuple[float, float]:
+        """(potential, kinetic) energy of the current qpos, qvel [J] (recomputed, not the
+        value of the last step's forward pass)."""
+        m, d = self.model, self.data
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_energyPos(m, d)
+        mujoco.mj_energyVel(m, d)
+        return float(d.energy[0]), float(d.energy[1])
+
+    def _momenta(self) -> np.ndarray:
+        """Generalised momenta M(q) v of the current state (positions forwarded)."""
+        m, d = self.model, self.data
+        mujoco.mj_fwdPosition(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        return M @ d.qvel, M
+
+    def _match_energy(self, before: tuple[float, float], p_before: np.ndarray) -> None:
+        """After a phase switch: keep the string angle's momentum and the total mechanical
+        energy, as the analytic model's ``model.switch=smooth`` does (its other DOF, the hand,
+        and the plant's extra effects keep their velocities).
+
+        The remap (module doc) puts the chain on the new phase's manifold with θ̇ scaled by the
+        1-DOF factor; the chain's velocities are then scaled by s and the swing velocities
+        chosen so that their momenta (M v)_o are what they were before the switch,
+        v_o(s) = M_oo⁻¹ (p_o − s M_oc c). The kinetic energy is quadratic in s; s solves
+        KE(s) = E_before − PE_after (the root nearest 1). Without this the switch out of the
+        transition gained up to ~1e-4 J with the string swinging or the yo-yo wobbling."""
+        m, d = self.model, self.data
+        _, M = self._momenta()
+        mujoco.mj_energyPos(m, d)
+        target = before[0] + before[1] - float(d.energy[0])
+        chain = np.array([self._v_spin, self._v_pivot, self._v_len, self._v_lever])
+        other = self._v_swing                  # the string angle(s): their momenta are kept
+        v = d.qvel
+        c = v[chain].copy()
+        if other.size:
+            Moo = M[np.ix_(other, other)]
+            Moc_c = M[np.ix_(other, chain)] @ c
+            p_o = p_before[other]
+            try:
+                a0 = np.linalg.solve(Moo, p_o)
+                a1 = np.linalg.solve(Moo, Moc_c)
+            except np.linalg.LinAlgError:
+                a0, a1 = v[other].copy(), np.zeros(other.size)
+
+        def velocities(s: float) -> np.ndarray:
+            out = v.copy()
+            out[chain] = s * c
+            if other.size:
+                out[other] = a0 - s * a1
+            return out
+
+        ke = [0.5 * float(u @ M @ u) for u in (velocities(0.0), velocities(1.0), velocities(-1.0))]
+        qa, qb, qc = 0.5 * (ke[1] + ke[2]) - ke[0], 0.5 * (ke[1] - ke[2]), ke[0] - target
+        disc = qb * qb - 4.0 * qa * qc
+        scale = 1.0
+        if qa > 0.0 and disc >= 0.0:
+            roots = ((-qb + math.sqrt(disc)) / (2 * qa), (-qb - math.sqrt(disc)) / (2 * qa))
+            scale = min(roots, key=lambda r: abs(r - 1.0))
+            if not 0.0 < scale < 2.0:          # no same-direction solution: keep the 1-DOF factor
+                scale = 1.0
+        v[:] = velocities(scale)
+        mujoco.mj_energyVel(m, d)                # data.energy: this state's, not a scratch value
+
     def _update_friction(self) -> None:
         self._ctrl[self._u_fric] = self._qpos[self._q_lever]       # R(θ): the lever arm
         if self._twist_coupling:
@@ -192,6 +266,7 @@ class MujocoPlant:
         qfrc = self.data.qfrc_applied
         v_twist = self._v_twist if twist else 0
         events = self.events
+        t_start = d.time
         remaining = n
         while remaining > 0:
             th0 = q.item(qs) + q.item(qp)          # .item(): Python floats, cheaper arithmetic
@@ -204,7 +279,11 @@ class MujocoPlant:
             else:
                 dist = th0 - e2 if th0 > e2 else (th0 - e1 if th0 > e1 else (th0 - e0 if th0 > e0 else -1.0))
             if dist < 0.0:
-                k = remaining
+                # no event ahead, but θ̇ may reverse (an apex) and bring one back: the time to
+                # stop at 100 rad/s^2 plus the time to come back to the nearest event angle
+                back = min(abs(th0 - e0), abs(th0 - e1), abs(th0 - e2))
+                k = int((abs(thd0) * 0.01 + math.sqrt(back * 0.01)) / dt)
+                k = 1 if k < 1 else (remaining if k > remaining else k)
             else:
                 a = 0.5 * dist / (abs(thd0) * dt + 1e-300)
                 b = math.sqrt(dist * 0.01) / dt
@@ -229,7 +308,11 @@ class MujocoPlant:
                 self._apex(t)
         w = self._warning_number
         if w.tobytes() != self._no_warning:      # ~4x cheaper than w.any() per call
-            self._raise_warning(w)
+            self._raise_warning(w, t_start, n)
+        if self._q_tilt is not None and abs(q.item(self._q_tilt)) > TILT_LIMIT:
+            from yoyo.twin.stability import describe_invalid_tilt
+
+            raise PlantError(describe_invalid_tilt(q.item(self._q_tilt), TILT_LIMIT, d.time, dt))
 
     def _events_between(self, th0, th1, thd0, thd1, k) -> None:
         """The bottom and phase switches crossed by the last ``k`` steps (θ0 -> θ1)."""
@@ -244,7 +327,10 @@ class MujocoPlant:
         if ph != self._phase:
             before = self._phase
             f = self._f_enter if ph == Phase.TRANSITION else 1.0 / self._f_enter
+            e_before = self._mechanical_energy()
+            p_before, _ = self._momenta()
             self._set_theta(th1, thd1 * f)
+            self._match_energy(e_before, p_before)
             edge = ev[0] if Phase.RIGHT in (before, ph) else ev[2]
             ts = t1 - dt * (1.0 - (edge - th0) / (th1 - th0))
             self.events.switch(ts, before, ph, float(d.site_xpos[self._site_centre, 2]))
@@ -253,10 +339,16 @@ class MujocoPlant:
         y = float(self.data.site_xpos[self._site_centre, 2])
         self.events.apex(t, y, self.theta(), self._phase)
 
-    def _raise_warning(self, w) -> None:
+    def _raise_warning(self, w, t_start: float, n: int) -> None:
+        # (MuJoCo resets mjData after a diverging step, so data.time is no longer the time)
         names = [_WARNING_NAMES.get(i, str(i)) for i in np.flatnonzero(w)]
         text = _warning_text[-1] if _warning_text else ""
-        raise PlantError(f"MuJoCo warning {', '.join(names)} at t = {self.time:.6f} s: {text}")
+        from yoyo.twin.stability import describe_instability
+
+        effect = describe_instability(self.model, self.data, self._dt)
+        raise PlantError(f"MuJoCo warning {', '.join(names)} in t = {t_start:.6f}.."
+                         f"{t_start + n * self._dt:.6f} s: "
+                         + (f"{effect} ({text})" if effect else text))
 
     # -- read accessors (analytic model conventions, SI units) ---------------------------------
 
