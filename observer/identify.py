@@ -46,6 +46,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy import signal
 from scipy.optimize import brentq, least_squares
 
 from yoyo.config import HandConfig, ModelConfig, YoyoParams
@@ -55,12 +56,19 @@ from yoyo.observer.model import YoyoModel
 __all__ = ["PARAMETERS", "UNITS", "Channel", "Problem", "FitResult", "predict", "fit",
            "identifiable_default", "first_guess", "detect_release", "check_hand_fixed",
            "profile_interval", "noise_from_differences", "FLAG_REL_HALF_WIDTH",
-           "FLAG_T0_HALF_WIDTH", "NULL_EIGENVALUE", "NULL_COMPONENT", "HAND_FIXED_TOL"]
+           "FLAG_T0_HALF_WIDTH", "NULL_EIGENVALUE", "NULL_COMPONENT", "HAND_FIXED_TOL",
+           "bottoms_force", "bottoms_mocap", "data_bottoms", "ringing_end"]
 
 #: Parameters that can be fitted, in the order they are reported.
-PARAMETERS = ("m", "r", "l", "l_w", "J", "e", "t0")
+PARAMETERS = ("m", "r", "l", "l_w", "J", "e", "t0", "f_s", "zeta_s")
+#: Those of the yo-yo (``model.params.*``); t0 is the release, f_s and zeta_s the string's
+#: elastic mode (force channel only, :func:`string_filter`).
+PHYSICAL = ("m", "r", "l", "l_w", "J", "e")
+#: The string's elastic mode, fitted when the force log shows it (:func:`string_mode_guess`).
+STRING_MODE = ("f_s", "zeta_s")
 #: Their SI units.
-UNITS = {"m": "kg", "r": "m", "l": "m", "l_w": "m", "J": "kg m^2", "e": "N s/rad", "t0": "s"}
+UNITS = {"m": "kg", "r": "m", "l": "m", "l_w": "m", "J": "kg m^2", "e": "N s/rad", "t0": "s",
+         "f_s": "Hz", "zeta_s": "-"}
 #: Units of the channels.
 CHANNEL_UNITS = {"y": "m", "x": "m", "force": "N"}
 #: Bounds: each positive parameter within [p0 / BOUND_FACTOR, p0 * BOUND_FACTOR] of its guess.
@@ -83,6 +91,27 @@ HAND_FIXED_TOL = 1e-4
 #: modelled force steps there from m g to the fall tension, which no smooth fit can place
 #: between two samples.
 RELEASE_GUARD = 2e-3
+#: Ringing after the release (elastic string, :func:`ringing_end`): window [s], threshold
+#: (x the noise level), longest span left out [s].
+RING_WINDOW = 0.02
+RING_FACTOR = 3.0
+RING_MAX = 0.5
+#: Force pulses (:func:`bottoms_force`): rise above the fall tension [-], shortest pulse [s],
+#: pulses closer than this are one [s].
+PULSE_RISE = 0.15
+PULSE_MIN_WIDTH = 0.01
+PULSE_MERGE = 0.2
+#: Growing-horizon continuation (:func:`fit`): the fit is made first over the data up to the
+#: 2nd measured bottom (the stage ends halfway to the next), then the 5th, 12th, ..., each stage
+#: started from the last one's estimate, and last over all the data; a stage is left out when it
+#: would span more than :data:`CONTINUATION_FRACTION` of the bottoms in the data.
+CONTINUATION_BOTTOMS = (2, 5, 12, 30, 75, 200)
+CONTINUATION_FRACTION = 0.8
+#: Tolerance (xtol, ftol, gtol) of the continuation's stages before the last.
+STAGE_TOL = 1e-8
+#: First guesses of the string mode when the data show no ringing (``--fit f_s,zeta_s``).
+DEFAULT_F_S = 30.0
+DEFAULT_ZETA_S = 0.05
 #: 95% two-sided normal quantile.
 Z95 = 1.959963984540054
 #: Finite-difference step of the covariance Jacobian (central differences), in the scaled
@@ -141,6 +170,9 @@ class Problem:
         Release time [s] (the first guess if ``'t0'`` is fitted).
     hold : bool
         The force log begins with the yo-yo held at rest (the force reads m g before t0).
+    string : dict
+        ``f_s`` [Hz], ``zeta_s`` [-] of the string's elastic mode when not fitted (absent: an
+        inextensible string, no filter).
     """
 
     channels: list
@@ -149,6 +181,7 @@ class Problem:
     hand: HandConfig
     t0: float
     hold: bool = False
+    string: dict = field(default_factory=dict)
 
     @property
     def t_end(self) -> float:
@@ -166,7 +199,7 @@ class Problem:
 
 
 def _yoyo_model(problem: Problem, values: dict) -> YoyoModel:
-    phys = {k: v for k, v in values.items() if k != "t0"}
+    phys = {k: v for k, v in values.items() if k in PHYSICAL}
     p = replace(problem.params, **phys) if phys else problem.params
     return YoyoModel(p, replace(problem.model, theta_s="held"), replace(problem.hand, mode="fixed"))
 
@@ -215,9 +248,42 @@ def predict(problem: Problem, values: dict) -> list[np.ndarray]:
             v = np.interp(tau, tr.t, rel_x)
             v[before] = ym.spool.r_s
         else:
-            v = np.interp(tau, tr.t, tr.tension)
+            f_s = values.get("f_s", problem.string.get("f_s"))
+            T = tr.tension if f_s is None else string_filter(
+                tr.tension, problem.model.dt, f_s, values.get("zeta_s", problem.string.get("zeta_s", 0.0)))
+            v = np.interp(tau, tr.t, T)
             v[before] = p.m * p.g
         out.append(v)
+    return out
+
+
+def string_filter(tension: np.ndarray, dt: float, f_s: float, zeta_s: float) -> np.ndarray:
+    r"""The tension an elastic string passes on to the hand, from the inextensible model's [N].
+
+    A string of stiffness k carrying the yo-yo is a spring-mass mode: the tension at the hand
+    follows the inextensible string's tension :math:`T` through
+
+    .. math::  \ddot T_h + 2 \zeta_s \omega_s \dot T_h + \omega_s^2 T_h = \omega_s^2 T,
+               \qquad \omega_s = 2 \pi f_s
+
+    (the tension rings at f_s after a step; a pulse is delayed and reshaped). Discretised by the
+    bilinear transform on the model's uniform grid of step ``dt`` [s], started at rest at
+    ``tension[0]``.
+
+    Parameters
+    ----------
+    tension : ndarray
+        Inextensible tension on a uniform grid [N].
+    dt : float
+        Grid step [s].
+    f_s : float
+        Natural frequency of the string mode [Hz].
+    zeta_s : float
+        Its damping ratio [-].
+    """
+    w = 2.0 * math.pi * f_s
+    b, a = signal.bilinear([w * w], [1.0, 2.0 * zeta_s * w, w * w], fs=1.0 / dt)
+    out, _ = signal.lfilter(b, a, tension, zi=signal.lfilter_zi(b, a) * tension[0])
     return out
 
 
@@ -279,13 +345,18 @@ def detect_release(t: np.ndarray, force: np.ndarray) -> tuple[float, bool]:
 
 
 def identifiable_default(problem: Problem) -> list[str]:
-    """The parameters the data can identify: r, l_w, J, e; with a force channel also m; and t0
-    when a force log begins with a hold (the release is then only known to a sample)."""
+    """The parameters the data can identify: r, l_w, J, e; with a force channel also m; t0
+    when a force log begins with a hold (the release is then only known to a sample); and the
+    string's elastic mode f_s, zeta_s when the force rings after the release
+    (:func:`string_mode_guess`) and ``problem.string`` does not fix it."""
     names = ["r", "l_w", "J", "e"]
-    if problem.channel("force") is not None:
+    fc = problem.channel("force")
+    if fc is not None:
         names = ["m"] + names
         if problem.hold:
             names.append("t0")
+        if not problem.string and string_mode_guess(fc, problem.t0) is not None:
+            names += list(STRING_MODE)
     return names
 
 
@@ -298,17 +369,61 @@ def _parabola_peak(t: np.ndarray, v: np.ndarray, k: int) -> float:
     return float(t[k])
 
 
+def _runs(mask: np.ndarray, gap: int) -> list[tuple[int, int]]:
+    """Index ranges [a, b) where ``mask`` holds, runs closer than ``gap`` samples merged."""
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return []
+    cut = np.flatnonzero(np.diff(idx) > gap)
+    starts = np.concatenate([[idx[0]], idx[cut + 1]])
+    ends = np.concatenate([idx[cut], [idx[-1]]]) + 1
+    return list(zip(starts.tolist(), ends.tolist()))
+
+
+def _median3(v: np.ndarray) -> np.ndarray:
+    out = np.asarray(v, dtype=float).copy()
+    if out.size >= 3:
+        out[1:-1] = np.median(np.stack([v[:-2], v[1:-1], v[2:]]), axis=0)
+    return out
+
+
+def bottoms_mocap(c: Channel, t0: float, l: float) -> np.ndarray:
+    """Times of the bottoms in a height record: the minimum of y in each stretch below -0.8 l
+    (stretches closer than 0.1 s merged) after ``t0`` [s]."""
+    dt = float(np.median(np.diff(c.t))) if c.t.size > 1 else 1.0
+    out = []
+    for a, b in _runs((c.t >= t0) & (c.value < -0.8 * l), max(1, int(0.1 / dt))):
+        k = a + int(np.argmin(c.value[a:b]))
+        out.append(_parabola_peak(c.t, -c.value, k))
+    return np.array(out)
+
+
+def bottoms_force(c: Channel, t_from: float, level: float, sigma: float = 0.0) -> np.ndarray:
+    """Times of the bottoms in a force log: the peak of each tension pulse after ``t_from`` [s].
+
+    A pulse is a stretch of the 3-sample running median above ``level`` (the fall tension [N])
+    by :data:`PULSE_RISE` of it and 6 noise levels ``sigma`` [N], at least
+    :data:`PULSE_MIN_WIDTH` s long; stretches closer than :data:`PULSE_MERGE` s are one pulse.
+    """
+    dt = float(np.median(np.diff(c.t))) if c.t.size > 1 else 1.0
+    med = _median3(c.value)
+    thr = level + max(PULSE_RISE * level, 6.0 * sigma)
+    out = []
+    for a, b in _runs((c.t > t_from) & (med > thr), max(1, int(PULSE_MERGE / dt))):
+        if c.t[b - 1] - c.t[a] < PULSE_MIN_WIDTH:
+            continue
+        k = a + int(np.argmax(med[a:b]))
+        t = _parabola_peak(c.t, med, k)
+        if out and t - out[-1] < PULSE_MERGE:
+            continue
+        out.append(t)
+    return np.array(out)
+
+
 def _first_bottom_mocap(c: Channel, t0: float, l: float) -> float | None:
     """Time of the first minimum of y after it has gone below -0.8 l [s]."""
-    after = c.t >= t0
-    deep = np.flatnonzero(after & (c.value < -0.8 * l))
-    if deep.size == 0:
-        return None
-    k0 = int(deep[0])
-    climb = np.flatnonzero(c.value[k0:] > -0.5 * l)
-    k1 = k0 + (int(climb[0]) if climb.size else c.value.size - k0)
-    k = k0 + int(np.argmin(c.value[k0:k1]))
-    return _parabola_peak(c.t, -c.value, k)
+    b = bottoms_mocap(c, t0, l)
+    return float(b[0]) if b.size else None
 
 
 def _first_bottom_force(c: Channel, t0: float, level: float) -> float | None:
@@ -321,6 +436,79 @@ def _first_bottom_force(c: Channel, t0: float, level: float) -> float | None:
     k1 = k0 + (int(below[0]) if below.size else c.value.size - k0)
     k = k0 + int(np.argmax(c.value[k0:k1]))
     return _parabola_peak(c.t, c.value, k)
+
+
+def ringing_end(c: Channel, t0: float, sigma: float) -> float:
+    """End of the ringing of an elastic string after the release, in a force log [s].
+
+    A real string released at rest is unstretched at first, so the tension rings about the fall
+    level (string stiffness against the yo-yo's mass) for a while; the analytic model's string is
+    inextensible. Moving from ``t0`` + :data:`RELEASE_GUARD` in windows of :data:`RING_WINDOW`
+    s, the ringing has ended at the first window whose RMS about its own straight line is below
+    :data:`RING_FACTOR` noise levels ``sigma`` [N] (at once for an inextensible string: white
+    noise of n samples has an RMS about a line of σ √((n-2)/n)); at most :data:`RING_MAX` s.
+    """
+    start = t0 + RELEASE_GUARD
+    k = start
+    while k < t0 + RING_MAX:
+        sel = (c.t >= k) & (c.t < k + RING_WINDOW)
+        n = int(np.count_nonzero(sel))
+        if n < 6:
+            return start if k == start else k
+        tt, vv = c.t[sel], c.value[sel]
+        res = vv - np.polyval(np.polyfit(tt - tt[0], vv, 1), tt - tt[0])
+        if math.sqrt(float(np.mean(res * res))) < RING_FACTOR * sigma:
+            return k
+        k += RING_WINDOW
+    return t0 + RING_MAX
+
+
+def string_mode_guess(c: Channel, t0: float) -> tuple[float, float] | None:
+    """Natural frequency [Hz] and damping ratio [-] of the ringing after the release, or None.
+
+    Between ``t0`` + :data:`RELEASE_GUARD` and :func:`ringing_end`, about the fall level (the
+    median of the next 0.1 s): the frequency from the zero crossings, the damping from the decay
+    of the half-cycle peaks (log-linear fit); None when there are fewer than four crossings (no
+    ringing: an inextensible string, or a mode too fast or too damped to see).
+    """
+    s = noise_from_differences(c.value)
+    t1 = ringing_end(c, t0, s if math.isfinite(s) else 0.0)
+    after = (c.t >= t1) & (c.t < t1 + 0.1)
+    sel = (c.t > t0 + RELEASE_GUARD) & (c.t < t1)
+    if np.count_nonzero(after) < 3 or np.count_nonzero(sel) < 8:
+        return None
+    tt, v = c.t[sel], c.value[sel] - float(np.median(c.value[after]))
+    k = np.flatnonzero(np.signbit(v[:-1]) != np.signbit(v[1:]))
+    if k.size < 4:
+        return None
+    tc = tt[k] - v[k] * (tt[k + 1] - tt[k]) / (v[k + 1] - v[k])
+    f = (tc.size - 1) / (2.0 * (tc[-1] - tc[0]))
+    peaks = np.array([np.max(np.abs(v[a + 1:b + 1])) for a, b in zip(k[:-1], k[1:])])
+    tp = 0.5 * (tc[:-1] + tc[1:])
+    ok = peaks > 0.0
+    if np.count_nonzero(ok) < 3:
+        return None
+    slope = float(np.polyfit(tp[ok], np.log(peaks[ok]), 1)[0])
+    zeta = min(max(-slope / (2.0 * math.pi * f), 1e-3), 0.5)
+    return float(f), float(zeta)
+
+
+def data_bottoms(problem: Problem, t0: float | None = None) -> np.ndarray:
+    """The bottoms seen in the data [s]: the force pulses if there is a force log (after the
+    ringing), else the minima of y."""
+    t0 = problem.t0 if t0 is None else t0
+    fc, mc = problem.channel("force"), problem.channel("y")
+    if fc is not None:
+        sigma = noise_from_differences(fc.value)
+        sigma = sigma if math.isfinite(sigma) else 0.0
+        t1 = ringing_end(fc, t0, sigma)
+        win = (fc.t >= t1) & (fc.t < t1 + 0.1)
+        if np.count_nonzero(win) < 3:
+            return np.array([])
+        return bottoms_force(fc, t1, float(np.median(fc.value[win])), sigma)
+    if mc is not None:
+        return bottoms_mocap(mc, t0, problem.params.l)
+    return np.array([])
 
 
 def first_guess(problem: Problem, names: list[str]) -> tuple[dict, dict]:
@@ -340,8 +528,18 @@ def first_guess(problem: Problem, names: list[str]) -> tuple[dict, dict]:
         Parameter -> value, and parameter -> how it was obtained.
     """
     p = problem.params
-    guess = {k: (problem.t0 if k == "t0" else getattr(p, k)) for k in names}
-    notes = {k: "config" for k in names}
+    guess = {k: (problem.t0 if k == "t0" else getattr(p, k)) for k in names if k in PHYSICAL
+             or k == "t0"}
+    notes = {k: "config" for k in guess}
+    if any(k in names for k in STRING_MODE):
+        mode = None if problem.channel("force") is None else \
+            string_mode_guess(problem.channel("force"), problem.t0)
+        f_s, zeta_s = mode if mode is not None else (problem.string.get("f_s", DEFAULT_F_S),
+                                                     problem.string.get("zeta_s", DEFAULT_ZETA_S))
+        for k, v in zip(STRING_MODE, (f_s, zeta_s)):
+            if k in names:
+                guess[k] = v
+                notes[k] = "ringing after the release" if mode is not None else "default"
     m, g = guess.get("m", p.m), p.g
     fc, mc = problem.channel("force"), problem.channel("y")
     t0 = problem.t0
@@ -357,10 +555,13 @@ def first_guess(problem: Problem, names: list[str]) -> tuple[dict, dict]:
             notes["r"] = "depth of the bottoms, -(l + r)"
     geo = replace(p, **{k: v for k, v in guess.items() if k in ("r", "l", "l_w")})
     r_s = geo.r_s
+    if fc is not None:
+        sig = noise_from_differences(fc.value)
+        t1 = ringing_end(fc, t0, sig if math.isfinite(sig) else 0.0)   # t0 + 2 ms if none
     if "J" in names:
         J = None
         if fc is not None:
-            win = (fc.t > t0 + 0.003) & (fc.t < t0 + 0.06)
+            win = (fc.t > t1 + 0.001) & (fc.t < t1 + 0.058)
             if np.count_nonzero(win) >= 3:
                 T = float(np.median(fc.value[win]))
                 if 0.0 < T < m * g:
@@ -377,9 +578,9 @@ def first_guess(problem: Problem, names: list[str]) -> tuple[dict, dict]:
         # first bottom time
         tb = None
         if fc is not None:
-            lvl = float(np.median(fc.value[(fc.t > t0 + 0.003) & (fc.t < t0 + 0.1)])) \
-                if np.count_nonzero((fc.t > t0 + 0.003) & (fc.t < t0 + 0.1)) else m * g
-            tb = _first_bottom_force(fc, t0, lvl)
+            lvl = float(np.median(fc.value[(fc.t > t1 + 0.001) & (fc.t < t1 + 0.1)])) \
+                if np.count_nonzero((fc.t > t1 + 0.001) & (fc.t < t1 + 0.1)) else m * g
+            tb = _first_bottom_force(fc, t1, lvl)
         elif mc is not None:
             tb = _first_bottom_mocap(mc, t0, geo.l)
         if tb is not None:
@@ -425,6 +626,13 @@ class FitResult:
         Every parameter not fitted -> the value used.
     sigma, residual_rms, n_samples : dict
         Per channel: noise level estimated from the residuals, RMS of the residuals, samples.
+    sensor_sigma : dict
+        Per channel: noise level from the data's third differences (:func:`noise_from_differences`).
+    stages : list of dict
+        The continuation's stages before the last: ``bottoms``, ``t_end`` [s], ``values``,
+        ``model_evaluations``.
+    excluded : dict
+        Channel -> [t_start, t_end] [s] left out (the ringing after the release).
     """
 
     names: list
@@ -448,6 +656,15 @@ class FitResult:
     loss: str
     ci95_method: dict = field(default_factory=dict)
     profile: dict = field(default_factory=dict)
+    sensor_sigma: dict = field(default_factory=dict)
+    stages: list = field(default_factory=list)
+    excluded: dict = field(default_factory=dict)
+
+    def misfit(self) -> dict:
+        """Per channel: noise level of the residuals / the sensor's own (third differences) [-];
+        near 1 when the model explains the data to their noise."""
+        return {c: self.sigma[c] / self.sensor_sigma[c] for c in self.sigma
+                if self.sensor_sigma.get(c)}
 
     def values(self) -> dict:
         return dict(zip(self.names, (float(v) for v in self.value)))
@@ -472,7 +689,7 @@ class _Scaled:
                 lo.append(-T0_BOUND / T0_SCALE)
                 hi.append(T0_BOUND / T0_SCALE)
             else:
-                lo.append(0.0 if n in ("l_w", "e") else z / BOUND_FACTOR)
+                lo.append(0.0 if n in ("l_w", "e", "zeta_s") else z / BOUND_FACTOR)
                 hi.append(z * BOUND_FACTOR)
         self.z0 = z0
         self.lo, self.hi = np.array(lo), np.array(hi)
@@ -524,8 +741,18 @@ def _solve(fun, sc: _Scaled, z0, loss: str, optimizer: str, tol: float = 1e-10):
     return sol.x, calls[0], sol.message
 
 
+def _truncated(problem: Problem, t_end: float) -> Problem:
+    """The problem with only the samples up to ``t_end`` [s]."""
+    chans = []
+    for c in problem.channels:
+        k = c.t <= t_end
+        chans.append(Channel(c.name, c.t[k], c.value[k], c.use[k]))
+    return replace(problem, channels=chans)
+
+
 def fit(problem: Problem, names: list[str] | None = None, *, loss: str = "linear",
-        optimizer: str = "scipy", guess: dict | None = None) -> FitResult:
+        optimizer: str = "scipy", guess: dict | None = None, horizon: bool = True,
+        skip_ringing: bool = True) -> FitResult:
     """Least-squares fit of the analytic model to the data (see the module doc).
 
     Parameters
@@ -541,6 +768,11 @@ def fit(problem: Problem, names: list[str] | None = None, *, loss: str = "linear
         ``scipy.optimize.least_squares`` (trf, bounds) or ``mujoco.minimize.least_squares``.
     guess : dict, optional
         First guesses (default :func:`first_guess`).
+    horizon : bool
+        Growing-horizon continuation (:data:`CONTINUATION_BOTTOMS`): fit over the first bottoms
+        of the data first, then over more, then over all; False: over all the data at once.
+    skip_ringing : bool
+        Leave the force samples of the ringing after the release out (:func:`ringing_end`).
 
     Returns
     -------
@@ -563,18 +795,49 @@ def fit(problem: Problem, names: list[str] | None = None, *, loss: str = "linear
         guess, notes = first_guess(problem, names)
     else:
         notes = {n: "given" for n in names}
-    # when t0 is fitted, leave the force samples at the step out of the fit
+    fitted_mode = [k for k in STRING_MODE if k in names]
+    if fitted_mode and len(fitted_mode) < len(STRING_MODE):
+        # one of the pair fitted: the other is the problem's, or its first guess
+        g = first_guess(problem, list(STRING_MODE))[0]
+        problem.string = {k: problem.string.get(k, g[k]) for k in STRING_MODE if k not in names}
+    # when t0 is fitted, leave the force samples at the step out of the fit; and the ringing
+    # of an elastic string after the release (none in an inextensible string's log)
     fc = problem.channel("force")
-    if "t0" in names and fc is not None:
-        fc.use = fc.use & (np.abs(fc.t - guess["t0"]) > RELEASE_GUARD)
+    excluded = {}
+    if fc is not None:
+        if "t0" in names:
+            fc.use = fc.use & (np.abs(fc.t - guess["t0"]) > RELEASE_GUARD)
+        if skip_ringing:
+            s = noise_from_differences(fc.value)
+            t1 = ringing_end(fc, guess.get("t0", problem.t0), s if math.isfinite(s) else 0.0)
+            if t1 > guess.get("t0", problem.t0) + RELEASE_GUARD:
+                fc.use = fc.use & ~((fc.t > guess.get("t0", problem.t0)) & (fc.t < t1))
+                excluded["force"] = [float(guess.get("t0", problem.t0)), float(t1)]
     sc = _Scaled(names, guess, problem.params)
     sigma = []
     for c in problem.channels:
         s = noise_from_differences(c.value[c.use])
         sigma.append(s if math.isfinite(s) and s > 0 else 1.0)
+    sensor_sigma = {c.name: float(s) for c, s in zip(problem.channels, sigma)}
     z = sc.z0.copy()
     nfev = 0
     message = ""
+    # growing-horizon continuation: a pulse train's χ² has a minimum wherever the model's pulses
+    # line up with some of the data's, so the horizon grows from the first bottoms, where the
+    # first guesses are close, each stage starting from the last estimate
+    stages = []
+    if horizon:
+        bt = data_bottoms(problem, guess.get("t0", problem.t0))
+        for k in CONTINUATION_BOTTOMS:
+            if k >= bt.size or k > CONTINUATION_FRACTION * bt.size:
+                break
+            t_end = 0.5 * (bt[k - 1] + bt[k])
+            sub = _truncated(problem, t_end)
+            z, n, _ = _solve(lambda q, p=sub, s=sigma: _residuals(p, sc, s, q), sc, z, loss,
+                             optimizer, tol=STAGE_TOL)
+            nfev += n
+            stages.append({"bottoms": k, "t_end": float(t_end), "values": sc.values(z),
+                           "model_evaluations": n})
     for _ in range(3):
         z, n, message = _solve(lambda q, s=sigma: _residuals(problem, sc, s, q), sc, z, loss, optimizer)
         nfev += n
@@ -609,13 +872,15 @@ def fit(problem: Problem, names: list[str] | None = None, *, loss: str = "linear
                                                                        "m_t", "g") if k not in names}
     if "t0" not in names:
         fixed["t0"] = problem.t0
+    fixed.update({k: float(v) for k, v in problem.string.items() if k not in names})
     chi2 = float(np.sum(_residuals(problem, sc, sigma, z) ** 2))
     return FitResult(
         names=names, value=value, std=std, ci95=ci, correlation=corr, covariance=cov,
         identifiable={n: not flags[n] for n in names}, flags=flags, initial=dict(guess),
         initial_notes=notes, fixed=fixed, sigma={c.name: float(s) for c, s in zip(problem.channels, sigma)},
         residual_rms=rms, n_samples=nsamp, cost=chi2, nfev=nfev, message=str(message),
-        optimizer=optimizer, loss=loss, ci95_method={n: "wald" for n in names})
+        optimizer=optimizer, loss=loss, ci95_method={n: "wald" for n in names},
+        sensor_sigma=sensor_sigma, stages=stages, excluded=excluded)
 
 
 def _noise_update(problem, sc, sigma, z, loss):
@@ -711,8 +976,11 @@ def profile_interval(problem: Problem, result: FitResult, name: str, *, n_side: 
             held = dict(start, **{name: v})
             if others:
                 sc = _Scaled(others, held, problem.params)
-                sub = replace(problem, params=replace(problem.params, **({name: v} if name != "t0" else {})),
-                              t0=v if name == "t0" else problem.t0)
+                phys = {name: v} if name in PHYSICAL else {}
+                mode = {name: v} if name in STRING_MODE else {}
+                sub = replace(problem, params=replace(problem.params, **phys),
+                              t0=v if name == "t0" else problem.t0,
+                              string=dict(problem.string, **mode))
                 sol = least_squares(lambda q, p=sub, c=sc: _residuals(p, c, sigma, q), sc.z0,
                                     bounds=(sc.lo, sc.hi), method="trf", diff_step=1e-6,
                                     xtol=1e-10, ftol=1e-10, gtol=1e-10, max_nfev=60)

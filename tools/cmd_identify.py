@@ -177,7 +177,9 @@ def overlay_yaml(res, sources: str) -> str:
     """The config overlay: ``model.params`` of the identified physical parameters."""
     import yaml
 
-    params = {n: float(v) for n, v in zip(res.names, res.value) if n != "t0" and res.identifiable[n]}
+    from yoyo.observer.identify import PHYSICAL
+
+    params = {n: float(v) for n, v in zip(res.names, res.value) if n in PHYSICAL and res.identifiable[n]}
     head = (f"# yoyo identify: parameters identified from {sources}\n"
             "# A partial config over TABLE II: `yoyo run --config THIS.yaml` (the observer's model "
             "believes these)\n")
