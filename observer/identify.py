@@ -93,7 +93,7 @@ HAND_FIXED_TOL = 1e-4
 RELEASE_GUARD = 2e-3
 #: Ringing after the release (elastic string, :func:`ringing_end`): window [s], threshold
 #: (x the noise level), longest span left out [s].
-RING_WINDOW = 0.02
+RING_WINDOW = 0.05
 RING_FACTOR = 3.0
 RING_MAX = 0.5
 #: Force pulses (:func:`bottoms_force`): rise above the fall tension [-], shortest pulse [s],
@@ -466,31 +466,41 @@ def ringing_end(c: Channel, t0: float, sigma: float) -> float:
 def string_mode_guess(c: Channel, t0: float) -> tuple[float, float] | None:
     """Natural frequency [Hz] and damping ratio [-] of the ringing after the release, or None.
 
-    Between ``t0`` + :data:`RELEASE_GUARD` and :func:`ringing_end`, about the fall level (the
-    median of the next 0.1 s): the frequency from the zero crossings, the damping from the decay
-    of the half-cycle peaks (log-linear fit); None when there are fewer than four crossings (no
-    ringing: an inextensible string, or a mode too fast or too damped to see).
+    Between ``t0`` + :data:`RELEASE_GUARD` and :func:`ringing_end`: a damped cosine
+    :math:`a + e^{-\zeta \omega \tau}(b \cos \omega_d \tau + c \sin \omega_d \tau)`,
+    :math:`\omega_d = \omega\sqrt{1-\zeta^2}`, fitted by least squares (a, b, c linear, f and
+    ζ by ``least_squares`` from the peak of the zero-padded spectrum). None when the ringing is
+    shorter than one window of :func:`ringing_end` or has fewer than four zero crossings (an
+    inextensible string, or a mode too fast or too damped to see).
     """
     s = noise_from_differences(c.value)
     t1 = ringing_end(c, t0, s if math.isfinite(s) else 0.0)
-    after = (c.t >= t1) & (c.t < t1 + 0.1)
     sel = (c.t > t0 + RELEASE_GUARD) & (c.t < t1)
-    if np.count_nonzero(after) < 3 or np.count_nonzero(sel) < 8:
+    if t1 < t0 + RELEASE_GUARD + RING_WINDOW or np.count_nonzero(sel) < 16:
         return None
-    tt, v = c.t[sel], c.value[sel] - float(np.median(c.value[after]))
-    k = np.flatnonzero(np.signbit(v[:-1]) != np.signbit(v[1:]))
-    if k.size < 4:
+    tau, v = c.t[sel] - t0, c.value[sel]
+    dv = v - float(np.median(v))
+    if np.count_nonzero(np.signbit(dv[:-1]) != np.signbit(dv[1:])) < 4:
         return None
-    tc = tt[k] - v[k] * (tt[k + 1] - tt[k]) / (v[k + 1] - v[k])
-    f = (tc.size - 1) / (2.0 * (tc[-1] - tc[0]))
-    peaks = np.array([np.max(np.abs(v[a + 1:b + 1])) for a, b in zip(k[:-1], k[1:])])
-    tp = 0.5 * (tc[:-1] + tc[1:])
-    ok = peaks > 0.0
-    if np.count_nonzero(ok) < 3:
+    dt = float(np.median(np.diff(tau)))
+    nfft = 8 * int(2 ** math.ceil(math.log2(tau.size)))
+    spec = np.abs(np.fft.rfft(dv - dv.mean(), nfft))
+    freq = np.fft.rfftfreq(nfft, dt)
+    band = freq > 2.0 / (tau[-1] - tau[0])           # at least two periods in the window
+    if not np.any(band):
         return None
-    slope = float(np.polyfit(tp[ok], np.log(peaks[ok]), 1)[0])
-    zeta = min(max(-slope / (2.0 * math.pi * f), 1e-3), 0.5)
-    return float(f), float(zeta)
+    f0 = float(freq[band][np.argmax(spec[band])])
+
+    def resid(q):
+        w = 2.0 * math.pi * q[0]
+        env = np.exp(-q[1] * w * tau)
+        wd = w * math.sqrt(max(1.0 - q[1] ** 2, 1e-6))
+        A = np.column_stack([np.ones_like(tau), env * np.cos(wd * tau), env * np.sin(wd * tau)])
+        coef, *_ = np.linalg.lstsq(A, v, rcond=None)
+        return A @ coef - v
+    sol = least_squares(resid, [f0, 0.05], bounds=([f0 / 1.5, 1e-3], [f0 * 1.5, 0.5]),
+                        x_scale=[f0, 0.05])
+    return float(sol.x[0]), float(sol.x[1])
 
 
 def data_bottoms(problem: Problem, t0: float | None = None) -> np.ndarray:
@@ -809,10 +819,15 @@ def fit(problem: Problem, names: list[str] | None = None, *, loss: str = "linear
             fc.use = fc.use & (np.abs(fc.t - guess["t0"]) > RELEASE_GUARD)
         if skip_ringing:
             s = noise_from_differences(fc.value)
-            t1 = ringing_end(fc, guess.get("t0", problem.t0), s if math.isfinite(s) else 0.0)
-            if t1 > guess.get("t0", problem.t0) + RELEASE_GUARD:
-                fc.use = fc.use & ~((fc.t > guess.get("t0", problem.t0)) & (fc.t < t1))
-                excluded["force"] = [float(guess.get("t0", problem.t0)), float(t1)]
+            t0g = guess.get("t0", problem.t0)
+            t1 = ringing_end(fc, t0g, s if math.isfinite(s) else 0.0)
+            if t1 > t0g + RELEASE_GUARD:
+                # with the ringing left out, the release time is set by the pulse train; the
+                # held samples it may move over (T0_BOUND) go too, or the few the model's step
+                # lands on would pin it
+                t_from = t0g - T0_BOUND if "t0" in names else t0g
+                fc.use = fc.use & ~((fc.t > t_from) & (fc.t < t1))
+                excluded["force"] = [float(t_from), float(t1)]
     sc = _Scaled(names, guess, problem.params)
     sigma = []
     for c in problem.channels:

@@ -7,7 +7,9 @@ PREFIX`` a config overlay ``PREFIX.yaml`` (``model.params.*`` of the identified 
 
 JSON: ``params`` {name: {value, std, ci95: [lo, hi], rel_std, identifiable, flag, unit,
 initial, ci95_method}}, ``fixed`` {name: value}, ``correlation`` {order, matrix},
-``residual_rms`` {channel: rms}, ``noise_sigma`` {channel: σ}, ``n_samples`` {channel: n},
+``residual_rms`` {channel: rms}, ``noise_sigma`` {channel: σ of the residuals},
+``sensor_sigma`` {channel: σ from third differences}, ``misfit`` {channel: their ratio},
+``excluded`` {channel: [t_from, t_to]}, ``stages`` (the continuation), ``n_samples`` {channel: n},
 ``identifiable`` {name: bool}, ``release`` {t0, source, hold}, ``profile``, ``optimizer``,
 ``loss``, ``model_evaluations``, ``message``, ``files``. SI units throughout.
 """
@@ -24,6 +26,10 @@ from yoyo.tools.cli import UsageError, write_atomic
 
 HELP = "identify the yo-yo's parameters (with 95% intervals) from a mocap and/or force-sensor CSV"
 
+#: Residual noise / the sensor's own (third differences) beyond this: the model does not
+#: explain the data (the table says so; with 100 samples or more, for the third differences of
+#: a shorter record carry the motion's own third derivative).
+MISFIT_WARN = 1.5
 #: A pair correlated beyond this gets its profile likelihood checked (``--profile auto``).
 PROFILE_CORRELATION = 0.95
 #: The profile interval replaces the Wald one when an edge differs by more than this fraction
@@ -35,8 +41,9 @@ def add_arguments(p) -> None:
     p.add_argument("--mocap", metavar="FILE", help="motion-capture CSV: t, y [, x, y_t] (SI units)")
     p.add_argument("--force", metavar="FILE", help="robot force log CSV: t, force [, y_t, u] (SI units)")
     p.add_argument("--fit", metavar="NAMES",
-                   help="comma-separated parameters to fit, of m, r, l, l_w, J, e, t0 (default: what "
-                        "the data identify: r,l_w,J,e; with --force also m, and t0 after a hold)")
+                   help="comma-separated parameters to fit, of m, r, l, l_w, J, e, t0, f_s, zeta_s "
+                        "(default: what the data identify: r,l_w,J,e; with --force also m, t0 after "
+                        "a hold, and the string mode f_s,zeta_s if the force rings after the release)")
     p.add_argument("--release-time", type=float, metavar="S",
                    help="release time [s] (default: the first sample, or detected from the force)")
     p.add_argument("--loss", default="linear", choices=("linear", "soft_l1", "huber", "cauchy", "arctan"),
@@ -171,6 +178,14 @@ def print_table(res, release) -> None:
     for c, r in res.residual_rms.items():
         print(f"  residual RMS {c}: {r:.3g} (noise sigma {res.sigma[c]:.3g}) "
               + ("m" if c != "force" else "N"))
+    for c, span in res.excluded.items():
+        print(f"  left out: {c} {span[0]:.4g} .. {span[1]:.4g} s (the string ringing after the release)")
+    bad = {c: q for c, q in res.misfit().items() if q > MISFIT_WARN and res.n_samples[c] >= 100}
+    if bad:
+        print("  note: the model does not explain the data to the sensor's noise (residual sigma / "
+              "sensor noise: " + ", ".join(f"{c} {q:.2f}" for c, q in bad.items()) + "): these are "
+              "the effective parameters of the analytic model, and the intervals treat the misfit "
+              "as white noise")
 
 
 def overlay_yaml(res, sources: str) -> str:
@@ -250,6 +265,10 @@ def run(args, cfg: Config) -> dict:
         "correlation": {"order": list(res.names), "matrix": np.nan_to_num(res.correlation).tolist()},
         "residual_rms": res.residual_rms,
         "noise_sigma": res.sigma,
+        "sensor_sigma": res.sensor_sigma,
+        "misfit": res.misfit(),
+        "excluded": res.excluded,
+        "stages": res.stages,
         "n_samples": res.n_samples,
         "identifiable": dict(res.identifiable),
         "release": release,
