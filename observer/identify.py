@@ -464,7 +464,7 @@ def ringing_end(c: Channel, t0: float, sigma: float) -> float:
 
 
 def string_mode_guess(c: Channel, t0: float) -> tuple[float, float] | None:
-    """Natural frequency [Hz] and damping ratio [-] of the ringing after the release, or None.
+    r"""Natural frequency [Hz] and damping ratio [-] of the ringing after the release, or None.
 
     Between ``t0`` + :data:`RELEASE_GUARD` and :func:`ringing_end`: a damped cosine
     :math:`a + e^{-\zeta \omega \tau}(b \cos \omega_d \tau + c \sin \omega_d \tau)`,
