@@ -9,10 +9,12 @@ channel    model output
 =========  =====================================================================================
 ``y``      height of the yo-yo centre relative to the fingertip [m] (0 before the release)
 ``x``      horizontal position of the centre relative to the fingertip [m] (r_s before it)
-``force``  string tension at the hand [N]; the weight :math:`m g` while held before the release
+``force``  string tension at the hand [N]; the weight :math:`m g` while held before the release;
+           through the string's elastic mode (:func:`string_filter`) when ``f_s`` is fitted or set
 =========  =====================================================================================
 
-and the chosen parameters (any of ``m, r, l, l_w, J, e`` and the release time ``t0``) minimise
+and the chosen parameters (any of ``m, r, l, l_w, J, e``, the release time ``t0`` and the
+string mode ``f_s``, ``zeta_s``) minimise
 
 .. math::  \chi^2(p) = \sum_c \sum_{i \in c} \left(\frac{\hat y_{c}(t_i; p) - y_{c,i}}{\sigma_c}
            \right)^2
@@ -23,6 +25,13 @@ leverages of the whitened Jacobian, so that the p degrees of freedom the fit abs
 among the channels that fix them). The parameters are scaled by their first guesses (the solver
 works on :math:`z_i = p_i / p_{i,0}`, and on :math:`(t_0 - t_{0,0}) / 1\,\mathrm{ms}`) and
 bounded (a factor :data:`BOUND_FACTOR` either way; t0 within :data:`T0_BOUND` s).
+
+Real logs (the MuJoCo plant's, a robot's) differ from the model, and least squares on a pulse
+train has a minimum wherever the model's pulses line up with some of the data's: the fit grows
+its horizon (:data:`CONTINUATION_BOTTOMS`), from the first bottoms seen in the data
+(:func:`data_bottoms`) to all, each stage started from the last. A force log that rings after the
+release (an elastic string let go unstretched, :func:`ringing_end`) has the ringing left out and
+the string mode fitted, first guessed from that ringing (:func:`string_mode_guess`).
 
 Uncertainty: the covariance :math:`(J_w^T J_w)^{-1}` of the whitened residuals at the optimum
 (central differences), 95% intervals :math:`\pm 1.96\,\sigma`, the correlation matrix. A
