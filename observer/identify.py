@@ -698,8 +698,8 @@ class _Scaled:
 
     def __init__(self, names, guess, params: YoyoParams):
         self.names = list(names)
-        self.scale = np.array([T0_SCALE if n == "t0" else abs(guess[n]) or abs(getattr(params, n))
-                               or 1.0 for n in names])
+        self.scale = np.array([T0_SCALE if n == "t0" else abs(guess[n])
+                               or abs(getattr(params, n, 0.0)) or 1.0 for n in names])
         self.offset = np.array([guess["t0"] if n == "t0" else 0.0 for n in names])
         z0 = (np.array([guess[n] for n in names]) - self.offset) / self.scale
         lo, hi = [], []
@@ -709,7 +709,7 @@ class _Scaled:
                 hi.append(T0_BOUND / T0_SCALE)
             else:
                 lo.append(0.0 if n in ("l_w", "e", "zeta_s") else z / BOUND_FACTOR)
-                hi.append(z * BOUND_FACTOR)
+                hi.append(max(z, 1.0) * BOUND_FACTOR)        # z = 1 but for a zero guess
         self.z0 = z0
         self.lo, self.hi = np.array(lo), np.array(hi)
 
