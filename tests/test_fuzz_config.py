@@ -87,6 +87,8 @@ def valid(spec):
     if kind == "list":
         return st.lists(st.floats(-0.999, 0.999), min_size=spec["min_len"],
                         max_size=spec["max_len"] or 6)
+    if kind == "times":                                  # non-decreasing times >= 0 [s]
+        return st.lists(st.floats(0.0, 1000.0), max_size=6).map(sorted)
     if kind == "optional":
         return st.none() | valid(spec["inner"])
     raise AssertionError(kind)
@@ -126,6 +128,12 @@ def invalid(spec):
     if kind == "bool":
         return st.one_of(st.integers(), st.text(max_size=10), st.floats(allow_nan=False), st.none(),
                          *common)
+    if kind == "times":
+        return st.one_of(NOT_A_NUMBER, st.floats(allow_nan=False), st.just({}),
+                         st.lists(st.floats(-100.0, -1e-3), min_size=1, max_size=3),
+                         st.tuples(st.floats(1.0, 100.0), st.floats(0.0, 0.99)).map(
+                             lambda ab: [ab[0], ab[0] * ab[1]]),            # decreasing
+                         st.lists(NON_FINITE | NOT_A_NUMBER, min_size=1, max_size=2))
     if kind == "list":
         lo, hi = spec["min_len"], spec["max_len"]
         bad = [NOT_A_NUMBER, st.floats(allow_nan=False), st.none(), st.just({}),
@@ -213,7 +221,7 @@ def _as_loaded(spec, value):
         return None if value is None else _as_loaded(spec["inner"], value)
     if kind == "number":
         return float(value)
-    if kind == "list":
+    if kind in ("list", "times"):
         return tuple(float(v) for v in value)
     return value
 

@@ -420,8 +420,11 @@ class RunConfig:
 def _times(key: str, value: Any) -> tuple:
     times = _number_list(0)(key, value)
     if any(v < 0.0 for v in times) or list(times) != sorted(times):
-        raise ConfigError(f"{key}: expected increasing times >= 0 [s], got {list(times)}")
+        raise ConfigError(f"{key}: expected non-decreasing times >= 0 [s], got {list(times)}")
     return times
+
+
+_times.spec = {"kind": "times"}
 
 
 @dataclass(frozen=True)
