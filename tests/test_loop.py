@@ -37,9 +37,8 @@ def test_control_period_must_be_a_multiple_of_the_timestep():
     assert control_substeps(1e-3, 2.5e-4) == 4
     with pytest.raises(ConfigError, match="integer multiple of plant.timestep"):
         control_substeps(1e-3, 3e-4)
-    cfg = load_config(overrides=["plant.timestep=0.0003"])
-    with pytest.raises(ConfigError, match="run.control_rate"):
-        ClosedLoop.from_config(cfg, "analytic")
+    with pytest.raises(ConfigError, match="run.control_rate"):          # caught at load time
+        load_config(overrides=["plant.timestep=0.0003"])
 
 
 @pytest.mark.parametrize("name", ["analytic", "mujoco"])

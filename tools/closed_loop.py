@@ -77,14 +77,24 @@ class ClosedLoop:
         self.hooks = hooks
         self.reading: Reading | None = None     # what the robot read last (after faults)
         self.sent = 0.0                         # the force that reached the plant last [N]
+        self.calibration: dict | None = None    # the robot's self-calibration, if it made one
         plant.reset(theta_dot=cfg.run.throw_speed)
 
     @classmethod
     def from_config(cls, cfg: Config, plant: str = "mujoco", hooks: Iterable[Hook] = ()) -> ClosedLoop:
-        """Plant and robot from ``cfg``, with the faults ``cfg.faults`` switches on."""
+        """Plant and robot from ``cfg``, with the faults ``cfg.faults`` switches on; with
+        ``observer.calibration = drop`` the robot first calibrates its yo-yo
+        (:func:`yoyo.tools.calibration.self_calibrate`) and believes what it found."""
         p = make_plant(cfg, plant)
         dt = control_substeps(1.0 / cfg.run.control_rate, p.timestep) * p.timestep
-        return cls(p, Robot(cfg, dt), cfg, list(fault_hooks(cfg, dt)) + list(hooks))
+        robot_cfg, calibration = cfg, None
+        if cfg.observer.calibration == "drop":
+            from yoyo.tools.calibration import self_calibrate
+
+            robot_cfg, calibration = self_calibrate(cfg, plant)
+        loop = cls(p, Robot(robot_cfg, dt), cfg, list(fault_hooks(cfg, dt)) + list(hooks))
+        loop.calibration = calibration
+        return loop
 
     @property
     def hooks(self) -> list[Hook]:
@@ -149,7 +159,7 @@ class ClosedLoop:
         result = RunResult(plant=self.plant.name, duration=duration, status=status, reason=reason,
                            records=list(self.robot.records), truth_bottoms=self.plant.events.bottoms,
                            truth_apexes=self.plant.events.apexes, E_d=self.robot.controller.E_d,
-                           t_end=self.plant.time)
+                           t_end=self.plant.time, calibration=self.calibration)
         for h in run_hooks:
             h.finish(self, result)
         return result
@@ -174,6 +184,7 @@ class RunResult:
     truth_apexes: list = field(default_factory=list)
     E_d: float | None = None
     t_end: float = 0.0
+    calibration: dict | None = None
 
     def bottoms(self) -> list[dict]:
         """The accepted bottom events, matched to the plant's true bottoms."""
@@ -204,6 +215,8 @@ class RunResult:
                   "rejected_events": sum(e["status"] == "rejected" for e in self.records),
                   "self_induced_events": sum(e["status"] == "self-induced" for e in self.records),
                   "true_bottoms": len(self.truth_bottoms), "E_d": self.E_d, "t_end": self.t_end}
+        if self.calibration is not None:
+            result["calibration"] = self.calibration
         result["summary"] = summarize(result)
         return result
 

@@ -318,6 +318,15 @@ class ObserverConfig:
     partitions: int = _check(_integer(1, 10000), 20, "n, partitions of the interval (Eq. 21)")
     measurement: str = _check(_choice("timing", "timing+impulse"), "timing",
                               "what each bottom event measures")
+    calibration: str = _check(_choice("none", "drop"), "none",
+                              "none: the model believes model.params; drop: before the trick the "
+                              "robot drops the yo-yo from its locked hand, fits its own force log "
+                              "(yoyo identify) and believes the identified m, r, l_w, J, e")
+    calibration_time: float = _check(_range(2.0, 60.0), 6.0,
+                                     "drop calibration: time the yo-yo bounces after the release [s]")
+    calibration_hold: float = _check(_range(0.05, 10.0), 0.5,
+                                     "drop calibration: time held at rest before the release, "
+                                     "when the sensor reads the weight [s]")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,78 @@
+"""The robot calibrates its yo-yo before it plays (``observer.calibration = drop``).
+
+The robot locks its hand, holds the yo-yo fully wound at rest for ``observer.calibration_hold``
+s, releases it and lets it bounce open loop for ``observer.calibration_time`` s, reading its own
+force sensor (``sensor.*``: rate, noise, bias, path) the whole time. The log is fitted by the
+analytic model exactly as ``yoyo identify --force`` does (:mod:`yoyo.observer.identify`), and the
+observer's model then believes the identified m, r, l_w, J, e (``model.params.*``) instead of
+what the config says. Whatever the config's model believes beforehand only seeds nothing: the
+fit starts from its own closed-form first guesses, and the fixed parameters (l, m_t, g) come
+from the config's model.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from yoyo.config import Config
+
+__all__ = ["drop_log", "self_calibrate"]
+
+
+def drop_log(cfg: Config, plant: str = "mujoco") -> dict[str, np.ndarray]:
+    """The force log of the drop test on the real yo-yo (``cfg.yoyo``), hand locked.
+
+    Returns
+    -------
+    dict
+        ``t`` [s] from the start of the hold, ``force`` [N], ``y_t`` [m], ``u`` [N].
+    """
+    from yoyo.tools.runlogs import force_log
+
+    o = cfg.observer
+    if plant == "mujoco":
+        from yoyo.twin.simulate import run_plant
+
+        _, rec = run_plant(cfg, o.calibration_time, hand_mode="fixed")
+        s = rec["samples"]
+        t, tension = s["t"], s["tension"]
+    else:
+        from dataclasses import replace
+
+        from yoyo.observer.fast import simulate_fast
+        from yoyo.observer.model import YoyoModel
+
+        model = YoyoModel(cfg.yoyo, replace(cfg.model, theta_s="held"), replace(cfg.hand, mode="fixed"))
+        tr = simulate_fast(model, o.calibration_time, dt=cfg.model.dt)
+        t, tension = tr.t, tr.tension
+    return force_log(cfg, t, tension, o.calibration_hold)
+
+
+def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
+    """Drop test, fit, and the config the robot then plays with.
+
+    Returns
+    -------
+    (Config, dict)
+        ``cfg`` with ``model.params.*`` set to the identified parameters, and a record of the
+        calibration: ``params`` {name: {value, std}}, ``residual_rms`` [N], ``n_samples``,
+        ``release`` [s], ``wall_time`` [s].
+    """
+    from yoyo.observer.identify import PHYSICAL, Channel, Problem, detect_release, fit, identifiable_default
+
+    wall = time.perf_counter()
+    log = drop_log(cfg, plant)
+    t0, hold = detect_release(log["t"], log["force"])
+    problem = Problem([Channel("force", log["t"], log["force"])], cfg.model_params, cfg.model,
+                      cfg.hand, t0=t0, hold=hold)
+    res = fit(problem, identifiable_default(problem))
+    found = {n: (float(v), float(s)) for n, v, s in zip(res.names, res.value, res.std)
+             if n in PHYSICAL and res.identifiable[n]}
+    calibrated = cfg.with_overrides({f"model.params.{n}": v for n, (v, _) in found.items()})
+    info = {"params": {n: {"value": v, "std": s} for n, (v, s) in found.items()},
+            "residual_rms": {k: float(v) for k, v in res.residual_rms.items()},
+            "n_samples": int(log["t"].size), "release": float(res.values().get("t0", t0)),
+            "wall_time": time.perf_counter() - wall}
+    return calibrated, info
