@@ -128,3 +128,22 @@ def test_stop_rules_dead_yoyo_and_blind_robot():
         "faults.missed_bottoms=1.0", "run.max_blind=2.5"]), "analytic").run(20.0)
     assert blind.status == "lost" and "run.max_blind" in blind.reason
     assert len(blind.truth_bottoms) >= 2                  # the yo-yo itself was still going
+
+
+def test_self_calibration_replaces_what_the_model_believes():
+    """observer.calibration=drop on the analytic plant: the drop is the fit model's own
+    dynamics (θ_s held, hand locked), so the identified parameters must come back to the true
+    yoyo.* within 4 reported standard deviations, whatever model.params said (J +20%, r -10%)."""
+    from yoyo.tools.calibration import self_calibrate
+
+    cfg = load_config(overrides=["model.params.J=7.2e-5", "model.params.r=0.009",
+                                 "observer.calibration=drop"])
+    calibrated, info = self_calibrate(cfg, "analytic")
+    assert set(info["params"]) >= {"m", "r", "l_w", "J", "e"}
+    for name, p in info["params"].items():
+        truth = getattr(cfg.yoyo, name)
+        assert abs(p["value"] - truth) < 4 * p["std"] + 1e-12 * truth, (name, p, truth)
+        assert getattr(calibrated.model_params, name) == p["value"]
+    loop = ClosedLoop.from_config(cfg, "analytic")
+    assert loop.calibration is not None
+    assert loop.robot.observer.params.J == pytest.approx(cfg.yoyo.J, rel=0.01)
