@@ -57,8 +57,8 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
     -------
     (Config, dict)
         ``cfg`` with ``model.params.*`` set to the identified parameters, and a record of the
-        calibration: ``params`` {name: {value, std}}, ``residual_rms`` [N], ``n_samples``,
-        ``release`` [s], ``wall_time`` [s].
+        calibration: ``params`` {name: {value, std}}, ``alpha0`` (rescaled so that α0 e stays as
+        configured), ``residual_rms`` [N], ``n_samples``, ``release`` [s], ``wall_time`` [s].
     """
     from yoyo.observer.identify import PHYSICAL, Channel, Problem, detect_release, fit, identifiable_default
 
@@ -70,8 +70,14 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
     res = fit(problem, identifiable_default(problem))
     found = {n: (float(v), float(s)) for n, v, s in zip(res.names, res.value, res.std)
              if n in PHYSICAL and res.identifiable[n]}
-    calibrated = cfg.with_overrides({f"model.params.{n}": v for n, (v, _) in found.items()})
+    overrides = {f"model.params.{n}": v for n, (v, _) in found.items()}
+    if "e" in found and cfg.model_params.e > 0.0:
+        # the push is alpha x the Eq. (23) bracket, which is proportional to e: keep alpha0 e,
+        # the push the controller starts with, as it was tuned
+        overrides["control.alpha0"] = cfg.control.alpha0 * cfg.model_params.e / found["e"][0]
+    calibrated = cfg.with_overrides(overrides)
     info = {"params": {n: {"value": v, "std": s} for n, (v, s) in found.items()},
+            "alpha0": calibrated.control.alpha0,
             "residual_rms": {k: float(v) for k, v in res.residual_rms.items()},
             "n_samples": int(log["t"].size), "release": float(res.values().get("t0", t0)),
             "wall_time": time.perf_counter() - wall}
