@@ -17,8 +17,11 @@
    - *Without input* (hand clamped: W_hand = 0) D may never rise by more than
      ``ENERGY_TOL`` = 1e-4 m g l (4.6e-6 J), i.e. < 0.1% of the ~5e-3 J a bounce loses to
      friction (``yoyo.e`` and ``yoyo.c``): a gain the observer (1% errors) could never see. This
-     is what found the phase-switch defect (a switch out of the transition gained up to
-     1e-4 J with the string swinging; fixed in ``Plant._match_energy``).
+     is what found that the default phase switch (``plant.switch=spin``, the spin energy kept)
+     gains up to 1e-4 J out of the transition with the string swinging; the plants here use
+     ``plant.switch=energy`` (``MujocoPlant._match_energy``), which conserves it. (That switch is
+     not the default: over many bounces it pumps the wobble until the yo-yo turns over; see the
+     README's known limits.)
    - *Under hand forces* the bookkeeping of W_hand is first order in the timestep (the servo's
      damping acts implicitly, the elastic string snaps taut after slack under 5 N jerks): D's
      rise was measured to halve with the timestep, 1.3e-3 J at 5e-4 s. There the bound is on
@@ -85,7 +88,8 @@ def random_plant_overrides(rng: np.random.Generator) -> list[str]:
             f"plant.initial_tilt={rng.uniform(-0.2, 0.2)!r}",
             f"plant.swing={rng.choice(['held', 'planar', 'spatial'])}",
             f"plant.hand_contact={'true' if rng.random() < 0.7 else 'false'}",
-            f"plant.preset={'full' if rng.random() < 0.8 else 'analytic-equivalent'}"]
+            f"plant.preset={'full' if rng.random() < 0.8 else 'analytic-equivalent'}",
+            "plant.switch=energy"]        # the energy-conserving switch (module doc)
     ts = float(rng.choice([1.25e-4, 2.5e-4, 5e-4]))
     tc = max(2 * ts, DEFAULTS["equality_timeconst"])
     out += [f"plant.timestep={ts!r}", f"plant.equality_timeconst={tc!r}"]

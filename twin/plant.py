@@ -7,9 +7,11 @@ by name, in the analytic model's conventions (:mod:`yoyo.twin.base`). It satisfi
 
 In the chain θ = ψ + φ (spin hinge + pivot hinge). A phase switch sets ``eq_active`` and remaps
 the chain's joint positions and velocities onto the new phase's constraint manifold with θ and
-every other coordinate kept; the chain's velocities are then scaled, and the string angle's set
-to keep its momentum, so that the total mechanical energy is continuous (the centre's velocity
-map has an O(l_w/2π) kink there): the analytic model's ``model.switch=smooth``.
+every other coordinate kept; θ̇ is scaled so that the spin kinetic energy ½(J + m|∂c/∂θ|²)θ̇²
+is continuous (``plant.switch=spin``; the centre's velocity map has an O(l_w/2π) kink there), or
+(``plant.switch=energy``) the chain's velocities are scaled and the string angle's set to keep
+its momentum so that the total mechanical energy is continuous, as the analytic model's
+``model.switch=smooth`` does.
 
 Stepping is event driven: between events (phase boundaries, the bottom, θ̇ = 0) the plant
 advances several steps per call of ``mj_step(m, d, nstep)``, and steps singly only when θ is
@@ -98,6 +100,7 @@ class MujocoPlant:
         self._v_len, self._v_lever = jv["length"], jv["lever"]
         self._v_twist = jv.get("twist")
         self._q_tilt = jq.get("tilt")
+        self._energy_switch = cfg.plant.switch == "energy"
         self._v_swing = np.array([jv[n] for n in ("swing", "swing_out") if n in jv], dtype=int)
         self._eq_ids = [[m.equality(n).id for n in names] for names in PHASE_EQUALITIES]
         self._u_fric = m.actuator("spin_friction").id
@@ -327,10 +330,13 @@ class MujocoPlant:
         if ph != self._phase:
             before = self._phase
             f = self._f_enter if ph == Phase.TRANSITION else 1.0 / self._f_enter
-            e_before = self._mechanical_energy()
-            p_before, _ = self._momenta()
-            self._set_theta(th1, thd1 * f)
-            self._match_energy(e_before, p_before)
+            if self._energy_switch:
+                e_before = self._mechanical_energy()
+                p_before, _ = self._momenta()
+                self._set_theta(th1, thd1 * f)
+                self._match_energy(e_before, p_before)
+            else:
+                self._set_theta(th1, thd1 * f)
             edge = ev[0] if Phase.RIGHT in (before, ph) else ev[2]
             ts = t1 - dt * (1.0 - (edge - th0) / (th1 - th0))
             self.events.switch(ts, before, ph, float(d.site_xpos[self._site_centre, 2]))

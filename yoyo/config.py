@@ -277,6 +277,10 @@ class PlantConfig:
                                 "centre of mass offset from the spin axis [m]")
     initial_tilt: float = _check(_range(-0.5, 0.5), 0.02,
                                  "initial tilt of the spin axis (full preset, with wobble) [rad]")
+    switch: str = _check(_choice("spin", "energy"), "spin",
+                         "velocities at a phase switch: spin (theta_dot scaled to keep the spin "
+                         "energy, the other joints kept) or energy (the total energy and the string "
+                         "angle's momentum kept; over many bounces it pumps the wobble, see the README)")
     equality_timeconst: float = _check(_range(1e-5, 0.1), 5e-4,
                                        "solref time constant of the spool equalities [s]")
 
