@@ -54,7 +54,7 @@ def force_log(cfg: Config, t, tension, hold: float = 0.0) -> dict[str, np.ndarra
     weight = cfg.yoyo.m * cfg.yoyo.g
     true = np.where(ts < hold, weight, np.interp(ts - hold, t, tension))
     sensor = ForceSensor(cfg)
-    force = np.array([sensor.update(tk, lambda v=v: v) for tk, v in zip(ts, true)])
+    force = np.array([sensor.update(tk, v) for tk, v in zip(ts, true)])
     return {"t": ts, "force": force, "y_t": np.full(n, cfg.hand.y0), "u": np.zeros(n)}
 
 

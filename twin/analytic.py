@@ -80,7 +80,7 @@ class AnalyticPlant:
             raise PlantError(f"analytic plant: non-finite state at t = {self.t:.6f} s")
 
     def read(self) -> Reading:
-        return Reading(self.t, self.sensor.update(self.t, self.tension), self.x[3])
+        return tuple.__new__(Reading, (self.t, self.sensor.update(self.t, self._tension), self.x[3]))
 
     # -- ground truth ---------------------------------------------------------------------------
 

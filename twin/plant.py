@@ -41,6 +41,8 @@ from yoyo.twin.sensor import ForceSensor
 
 __all__ = ["MujocoPlant", "PlantError", "TILT_LIMIT"]
 
+_new_tuple = tuple.__new__
+
 _WARNING_NAMES = {int(getattr(mujoco.mjtWarning, n)): n for n in dir(mujoco.mjtWarning)
                   if n.startswith("mjWARN_")}
 _warning_text: list[str] = []
@@ -100,6 +102,8 @@ class MujocoPlant:
         self._v_len, self._v_lever = jv["length"], jv["lever"]
         self._v_twist = jv.get("twist")
         self._q_tilt = jq.get("tilt")
+        self._q_hand = jq.get("hand_y") if self.enabled.hand_free else None
+        self._hand_y0 = float(cfg.hand.y0)
         self._energy_switch = cfg.plant.switch == "energy"
         self._v_swing = np.array([jv[n] for n in ("swing", "swing_out") if n in jv], dtype=int)
         self._eq_ids = [[m.equality(n).id for n in names] for names in PHASE_EQUALITIES]
@@ -269,6 +273,7 @@ class MujocoPlant:
         qfrc = self.data.qfrc_applied
         v_twist = self._v_twist if twist else 0
         events = self.events
+        s_force = self._s_force + 2
         t_start = d.time
         remaining = n
         while remaining > 0:
@@ -284,9 +289,14 @@ class MujocoPlant:
             if dist < 0.0:
                 # no event ahead, but θ̇ may reverse (an apex) and bring one back: the time to
                 # stop at 100 rad/s^2 plus the time to come back to the nearest event angle
-                back = min(abs(th0 - e0), abs(th0 - e1), abs(th0 - e2))
-                k = int((abs(thd0) * 0.01 + math.sqrt(back * 0.01)) / dt)
-                k = 1 if k < 1 else (remaining if k > remaining else k)
+                # (the first alone bounds it when it is longer than what is left to step)
+                stop = (thd0 if thd0 > 0.0 else -thd0) * 0.01
+                if stop >= remaining * dt:
+                    k = remaining
+                else:
+                    back = min(abs(th0 - e0), abs(th0 - e1), abs(th0 - e2))
+                    k = int((stop + math.sqrt(back * 0.01)) / dt)
+                    k = 1 if k < 1 else (remaining if k > remaining else k)
             else:
                 a = 0.5 * dist / (abs(thd0) * dt + 1e-300)
                 b = math.sqrt(dist * 0.01) / dt
@@ -301,7 +311,9 @@ class MujocoPlant:
             th1 = q.item(qs) + q.item(qp)
             thd1 = v.item(vs) + v.item(vp)
             if self._phase == 1:
-                events.transition_tension(self.tension())
+                ten = self._sensordata.item(s_force)
+                if ten > events._peak:           # EventRecorder.transition_tension, inlined
+                    events._peak = ten
             lo, hi = (th0, th1) if th0 < th1 else (th1, th0)
             if lo < ev[2] and hi >= ev[0]:      # near or in the transition: check each event angle
                 self._events_between(th0, th1, thd0, thd1, k)
@@ -312,7 +324,8 @@ class MujocoPlant:
         w = self._warning_number
         if w.tobytes() != self._no_warning:      # ~4x cheaper than w.any() per call
             self._raise_warning(w, t_start, n)
-        if self._q_tilt is not None and abs(q.item(self._q_tilt)) > TILT_LIMIT:
+        q_tilt = self._q_tilt
+        if q_tilt is not None and not -TILT_LIMIT <= q.item(q_tilt) <= TILT_LIMIT:
             from yoyo.twin.stability import describe_invalid_tilt
 
             raise PlantError(describe_invalid_tilt(q.item(self._q_tilt), TILT_LIMIT, d.time, dt))
@@ -391,9 +404,9 @@ class MujocoPlant:
 
     def hand_position(self) -> float:
         """Hand height y_t [m]."""
-        if self.enabled.hand_free:
-            return float(self.cfg.hand.y0 + self._qpos[self._qadr["hand_y"]])
-        return float(self.cfg.hand.y0)
+        if self._q_hand is not None:
+            return self._hand_y0 + self._qpos.item(self._q_hand)
+        return self._hand_y0
 
     def hand_velocity(self) -> float:
         """Hand vertical velocity [m/s]."""
@@ -443,7 +456,9 @@ class MujocoPlant:
     def read(self) -> Reading:
         """The robot's view: the force sensor's output [N] and the hand encoder [m]."""
         t = self.data.time
-        return Reading(t, self.sensor.update(t, self.tension), self.hand_position())
+        # tuple.__new__: the NamedTuple's own __new__ is a Python function, 3x the cost per tick
+        return _new_tuple(Reading, (t, self.sensor.update(t, self._sensordata.item(self._s_force + 2)),
+                                    self.hand_position()))
 
     def effects(self) -> dict[str, float]:
         """The effects the analytic model lacks, now (0 where an effect is switched off)."""

@@ -8,7 +8,6 @@ the bias and the seeded white noise. Units: s, Hz, N.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 
@@ -48,11 +47,14 @@ class ForceSensor:
         self.value = 0.0
         self.t_sample = -math.inf
 
-    def update(self, t: float, tension: Callable[[], float]) -> float:
-        """Take a sample of ``tension()`` if one is due at t [s]; return the held output [N]."""
-        if not self.path.due(t):
+    def update(self, t: float, tension: float) -> float:
+        """Take a sample of the true ``tension`` [N] if one is due at t [s]; return the held
+        output [N]."""
+        path = self.path
+        if t + 1e-12 < path._next:               # (SignalPath.due, inlined: called every tick)
             return self.value
-        delayed = self.path.push(tension())
+        path._next = (math.floor(t / path.period + 1e-9) + 1) * path.period
+        delayed = path.push(tension)
         if self.noise > 0.0:
             if self._noise_i >= len(self._noise_block):
                 self._noise_block = self.rng.normal(0.0, self.noise, 4096).tolist()
