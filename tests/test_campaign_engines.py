@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import pytest
+from procs import session_pids
 
 from yoyo.tools.campaign.engine import RunOptions, run_campaign
 from yoyo.tools.campaign.metrics import METRIC_COLUMNS
@@ -88,21 +89,6 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _session_pids(sid: int) -> list[int]:
-    """Processes whose session id is ``sid`` (the ones the test started)."""
-    pids = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                stat = (d / "stat").read_text()
-            except OSError:
-                continue
-            fields = stat[stat.rindex(")") + 2:].split()
-            if int(fields[3]) == sid and fields[0] != "Z":
-                pids.append(int(d.name))
-    return pids
-
-
 def test_a_real_ray_cluster_gives_the_same_metrics(reference):
     pytest.importorskip("ray")
     ray_bin = shutil.which("ray", path=str(Path(sys.executable).parent))
@@ -141,9 +127,9 @@ def test_a_real_ray_cluster_gives_the_same_metrics(reference):
             except subprocess.TimeoutExpired:
                 pass
         deadline = time.monotonic() + 20
-        while _session_pids(head.pid) and time.monotonic() < deadline:
+        while session_pids(head.pid) and time.monotonic() < deadline:
             time.sleep(0.2)
-        left = _session_pids(head.pid)
+        left = session_pids(head.pid)
         for pid in left:                            # only processes of the session we started
             try:
                 os.kill(pid, signal.SIGKILL)

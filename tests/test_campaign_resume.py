@@ -17,6 +17,8 @@ import sys
 import time
 from pathlib import Path
 
+from procs import session_pids
+
 from yoyo.tools.cli import main
 
 # ten 6 s scenarios (about 0.7 s of wall time each): long enough to kill the run in the middle
@@ -29,20 +31,6 @@ seeds: 10
 
 #: Bound on every wait in this test [s] (start-up ~3 s, the whole campaign ~10 s on 2 cores).
 TIMEOUT = 120
-
-
-def _session_pids(sid: int) -> list[int]:
-    pids = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                stat = (d / "stat").read_text()
-            except OSError:
-                continue
-            fields = stat[stat.rindex(")") + 2:].split()
-            if int(fields[3]) == sid and fields[0] != "Z":
-                pids.append(int(d.name))
-    return pids
 
 
 def _stored(db: Path) -> dict:
@@ -76,11 +64,11 @@ def test_sigkill_mid_run_then_resume(tmp_path):
         proc.wait(timeout=TIMEOUT)
         assert proc.returncode == -signal.SIGKILL
         deadline = time.monotonic() + 30
-        while _session_pids(proc.pid) and time.monotonic() < deadline:
+        while session_pids(proc.pid) and time.monotonic() < deadline:
             time.sleep(0.1)
-        assert not _session_pids(proc.pid), "pool workers outlived their killed driver"
+        assert not session_pids(proc.pid), "pool workers outlived their killed driver"
     finally:
-        for pid in _session_pids(proc.pid):        # cleanup of what this test started
+        for pid in session_pids(proc.pid):        # cleanup of what this test started
             os.kill(pid, signal.SIGKILL)
         if proc.poll() is None:
             proc.kill()
