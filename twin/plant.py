@@ -88,8 +88,9 @@ class MujocoPlant:
         self.data = mujoco.MjData(self.model)
         m = self.model
         y = cfg.yoyo
-        self.theta_b = y.theta_b
-        self._events = (y.theta_b, y.theta_b + 0.5 * math.pi, y.theta_b + math.pi)
+        sp = self.spool
+        self.theta_b = sp.theta_b
+        self._events = (sp.theta_b, sp.theta_bottom, sp.theta_left)   # the event angles [rad]
         self._k = y.l_w / (2.0 * math.pi)
         # spin-energy factor at the transition boundaries (R = r there): see module doc
         self._f_enter = math.sqrt((y.J + y.m * (y.r ** 2 + self._k ** 2)) / (y.J + y.m * y.r ** 2))
@@ -311,9 +312,7 @@ class MujocoPlant:
             th1 = q.item(qs) + q.item(qp)
             thd1 = v.item(vs) + v.item(vp)
             if self._phase == 1:
-                ten = self._sensordata.item(s_force)
-                if ten > events._peak:           # EventRecorder.transition_tension, inlined
-                    events._peak = ten
+                events.transition_tension(self._sensordata.item(s_force))
             lo, hi = (th0, th1) if th0 < th1 else (th1, th0)
             if lo < ev[2] and hi >= ev[0]:      # near or in the transition: check each event angle
                 self._events_between(th0, th1, thd0, thd1, k)

@@ -51,9 +51,8 @@ class ForceSensor:
         """Take a sample of the true ``tension`` [N] if one is due at t [s]; return the held
         output [N]."""
         path = self.path
-        if t + 1e-12 < path._next:               # (SignalPath.due, inlined: called every tick)
+        if not path.due(t):
             return self.value
-        path._next = (math.floor(t / path.period + 1e-9) + 1) * path.period
         delayed = path.push(tension)
         if self.noise > 0.0:
             if self._noise_i >= len(self._noise_block):
