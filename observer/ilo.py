@@ -36,6 +36,10 @@ What the paper leaves open, decided here:
   (:meth:`ImpulsiveLuenbergerObserver.resync_speed`), and
   the sign the alternation of bottoms predicts (counting the half cycles since the last accepted
   bottom, so that missed bottoms do not flip it); Φ restarts.
+- **A lone far pulse.** When the last bottom was corrected (the model tracks) and a pulse comes
+  a quarter turn or more from the model's bottom before the next bottom is due, it is rejected
+  as not a bottom (a knock on the string), up to :data:`SPURIOUS_DOUBT` in a row; the next one
+  re-synchronises.
 - **Missed event.** The model runs on through its own bottom; the next event comes about two
   (or more) half cycles after the last one, counted with the last measured interval, and the
   observer re-synchronises there instead of correcting with Φ over the long interval, where the
@@ -56,13 +60,17 @@ from yoyo.observer.linearize import state_indices
 from yoyo.observer.model import Phase, YoyoModel
 from yoyo.observer.propagator import Propagator
 
-__all__ = ["ImpulsiveLuenbergerObserver", "ObserverUpdate", "observer_gain", "SPEED_PLAUSIBLE"]
+__all__ = ["ImpulsiveLuenbergerObserver", "ObserverUpdate", "observer_gain", "SPEED_PLAUSIBLE", "SPURIOUS_DOUBT"]
 
 #: A model whose |θ̇| at a bottom is below this fraction of the speed the pulse peak gives
 #: (m (g + r θ̇²)) is implausible and re-synchronised: the peak speed's own error on the full
 #: plant is a few percent, so only a model far off (e.g. one left sitting near its bottom, where
 #: the θ innovation is small whatever the speed) trips it.
 SPEED_PLAUSIBLE = 0.5
+
+#: How many pulses in a row, each a quarter turn or more from the bottom of a model that tracked
+#: the last one, are rejected as not bottoms before the next one re-synchronises the model.
+SPURIOUS_DOUBT = 2
 
 
 def observer_gain(Phi: np.ndarray, C: np.ndarray, poles) -> np.ndarray:
@@ -171,6 +179,8 @@ class ImpulsiveLuenbergerObserver:
         self._last_event_t: float | None = None
         self._last_direction = 0.0
         self._half_cycle: float | None = None     # last interval between corrected bottoms [s]
+        self._tracking = False          # the last accepted bottom was corrected, not resynced
+        self._doubted = 0               # far pulses rejected in a row since the last bottom
 
     # -- propagation (observer.propagator: compiled model, incremental Φ) -----------------------
 
@@ -314,13 +324,23 @@ class ImpulsiveLuenbergerObserver:
         t_event = upd.t_event
         peak_speed = self.peak_speed(peak_tension)
         implausible = peak_speed is not None and abs(zb[1]) < SPEED_PLAUSIBLE * peak_speed
-        if abs(innov[0]) > self.gate or self._half_cycles_since(t_event) > 1 or implausible:
+        far = abs(innov[0]) > self.gate
+        half_cycles = self._half_cycles_since(t_event)
+        if far or half_cycles > 1 or implausible:
             # a quarter turn off, bottoms missed since the last one (the linearisation over the
             # interval does not hold), or a model far too slow for the pulse it should make (it
             # sits near its bottom, where a small θ innovation says nothing): re-synchronise
-            # (unless it came too soon)
+            # (unless it came too soon, or it is a lone pulse that a tracking model says is not
+            # a bottom)
             expected = self.prop.partition * self.partitions
             if self._last_event_t is not None and t_event - self._last_event_t < 0.5 * expected:
+                upd.status = "rejected"
+                return zb
+            if far and half_cycles == 1 and self._tracking and self._doubted < SPURIOUS_DOUBT:
+                # the last bottom was corrected and this pulse comes before the next one is due,
+                # a quarter turn or more away from where the model has its bottom: a pulse that
+                # is not a bottom (a knock on the string), unless the next ones say so too
+                self._doubted += 1
                 upd.status = "rejected"
                 return zb
             upd.status = "resync"
@@ -356,13 +376,18 @@ class ImpulsiveLuenbergerObserver:
             self.prop.partition = max(self._half_cycle, 0.05) / self.partitions
         self._last_event_t = upd.t_event
         self._last_direction = math.copysign(1.0, self.x[4])
+        self._tracking = upd.status == "corrected"
+        self._doubted = 0
         self.prop.restart()
 
     def _direction_after(self, t_event: float, theta_dot: float) -> float:
         """The sign of θ̇ at a bottom at t_event: bottoms alternate in direction, so it flips once
         per half cycle since the last accepted bottom — counted with the last interval between
         two corrected bottoms (so that missed bottoms are counted in), or taken as one before
-        such an interval was measured; the model's own sign when there was no bottom yet."""
+        such an interval was measured; the model's own sign when there was no bottom yet.
+
+        The force at the hand does not show the spin's direction (both directions give the same
+        pulse): after a long gap this count is a guess."""
         if not self._last_direction or self._last_event_t is None:
             return math.copysign(1.0, theta_dot)
         return self._last_direction * (-1.0) ** self._half_cycles_since(t_event)

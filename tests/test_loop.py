@@ -116,6 +116,39 @@ def test_observer_resynchronises_after_three_missed_bottoms():
     assert all(x["status"] == "corrected" for x in after[1:])
 
 
+class _PulsesAt(Hook):
+    """Raised-cosine bumps of ``size`` N, ``width`` s wide, starting at the given times (the
+    shape of ``faults.spurious_pulses``, at scripted times)."""
+
+    def __init__(self, starts, size=0.3, width=0.03):
+        self.starts, self.size, self.width = list(starts), size, width
+
+    def reading(self, loop, r: Reading) -> Reading:
+        add = sum(self.size * 0.5 * (1.0 - np.cos(2.0 * np.pi * (r.t - t0) / self.width))
+                  for t0 in self.starts if 0.0 <= r.t - t0 <= self.width)
+        return r._replace(force=r.force + add) if add else r
+
+
+def test_spurious_pulses_mid_cycle_are_rejected_not_resynced():
+    """Spurious pulses (0.3 N, 30 ms: faults.spurious_pulses' shape) halfway between two bottoms
+    of a tracking observer are rejected; the observer keeps correcting every real bottom, within
+    the nominal error of the full plant (max ~1-2 % after the 3rd bottom in 120 s runs)."""
+    cfg = load_config()
+    loop = ClosedLoop.from_config(cfg, "mujoco")
+    probe = loop.run(6.0).to_json()["bottoms"]        # the same run (deterministic), to place them
+    mids = [0.5 * (probe[k]["t"] + probe[k + 1]["t"]) for k in (3, 5)]
+    res = ClosedLoop.from_config(cfg, "mujoco").run(12.0, hooks=[_PulsesAt(mids)])
+    rejected = [r for r in res.records if r["status"] == "rejected"]
+    assert len(rejected) == 2
+    assert all(min(abs(r["t_event"] - m) for m in mids) < 0.05 for r in rejected)
+    out = res.to_json()
+    assert out["status"] == "ok"
+    b = out["bottoms"]
+    assert all(x["status"] == "corrected" for x in b[1:])
+    errs = np.abs([x["theta_dot_error"] for x in b[3:]])
+    assert errs.size >= 10 and errs.max() < 0.02
+
+
 def test_stop_rules_dead_yoyo_and_blind_robot():
     """Open loop (no pull) the analytic yo-yo with strong spin friction dies at the bottom: no
     true bottom completes any more and the run ends as lost by run.max_silence; a robot whose

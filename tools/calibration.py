@@ -60,7 +60,8 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
         calibration: ``params`` {name: {value, std}}, ``alpha0`` (rescaled so that α0 e stays as
         configured), ``residual_rms`` [N], ``n_samples``, ``release`` [s], ``wall_time`` [s].
     """
-    from yoyo.observer.identify import PHYSICAL, Channel, Problem, detect_release, fit, identifiable_default
+    from yoyo.observer.identify import (FLAG_REL_HALF_WIDTH, PHYSICAL, Z95, Channel, Problem, detect_release,
+                                        fit, identifiable_default)
 
     wall = time.perf_counter()
     log = drop_log(cfg, plant)
@@ -68,8 +69,12 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
     problem = Problem([Channel("force", log["t"], log["force"])], cfg.model_params, cfg.model,
                       cfg.hand, t0=t0, hold=hold)
     res = fit(problem, identifiable_default(problem))
+    # believe what the log pins down: a 95% interval within FLAG_REL_HALF_WIDTH of the value.
+    # (Not the fit's near-null-direction flag: r and e are strongly correlated in a drop, and
+    # whether the normalised Fisher information's smallest eigenvalue falls under its threshold
+    # depends on where the fit started, while their intervals stay ~0.1% wide.)
     found = {n: (float(v), float(s)) for n, v, s in zip(res.names, res.value, res.std)
-             if n in PHYSICAL and res.identifiable[n]}
+             if n in PHYSICAL and np.isfinite(s) and Z95 * s <= FLAG_REL_HALF_WIDTH * abs(v)}
     overrides = {f"model.params.{n}": v for n, (v, _) in found.items()}
     if "e" in found and cfg.model_params.e > 0.0:
         # the push is alpha x the Eq. (23) bracket, which is proportional to e: keep alpha0 e,

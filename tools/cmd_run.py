@@ -36,6 +36,10 @@ def print_summary(res: dict) -> None:
         return "n/a" if v is None else format(v, spec)
     print(f"closed loop on the {res['plant']} plant, {res['duration']:g} s: status {res['status']}"
           + (f" ({res['reason']})" if res["reason"] else ""))
+    cal = res.get("calibration")
+    if cal:
+        found = ", ".join(f"{n} {v['value']:.4g}" for n, v in cal["params"].items())
+        print(f"  self-calibration (drop test) {found} (SI); alpha0 {cal['alpha0']:.4g}")
     print(f"  bounces                      {s['bounces']}")
     print(f"  climb mean (all)             {fmt(s['climb_mean'], '.4f')} m")
     print(f"  climb mean after 10th bottom {fmt(s['climb_mean_after_10'], '.4f')} m, "

@@ -306,8 +306,9 @@ class ObserverConfig:
                           "the 2 eigenvalues placed for Phi - L C Phi on the (theta, theta_dot) "
                           "error; distinct with 'timing' (one output)")
     gate: float = _check(_range(0.1, 10.0), 1.5707963267948966,
-                         "a bottom event whose theta innovation exceeds this is implausible "
-                         "(rejected once, re-synchronised if repeated) [rad]")
+                         "a bottom event whose theta innovation exceeds this is implausible: "
+                         "rejected when it comes too soon or (up to twice in a row) while the "
+                         "model tracks, else re-synchronised [rad]")
     estimate_friction: bool = _check(_boolean, False,
                                      "also estimate the spin friction e (a third observer state, "
                                      "relative to model.params.e; see the README's known limits)")
@@ -322,7 +323,7 @@ class ObserverConfig:
     partitions: int = _check(_integer(1, 10000), 20, "n, partitions of the interval (Eq. 21)")
     measurement: str = _check(_choice("timing", "timing+impulse"), "timing",
                               "what each bottom event measures")
-    calibration: str = _check(_choice("none", "drop"), "none",
+    calibration: str = _check(_choice("none", "drop"), "drop",
                               "none: the model believes model.params; drop: before the trick the "
                               "robot drops the yo-yo from its locked hand, fits its own force log "
                               "(yoyo identify) and believes the identified m, r, l_w, J, e")
@@ -370,7 +371,7 @@ class ControlConfig:
 
     alpha0: float = _check(nonnegative, 190.0, "alpha_0 of Eq. (25) (alpha is clamped to >= 1)")
     kp: float = _check(nonnegative, 300.0, "K_p of Eq. (25) (units of 1/xi: 1/J^2 with xi=V)")
-    ki: float = _check(nonnegative, 60.0, "K_i of Eq. (25) (units of 1/xi)")
+    ki: float = _check(nonnegative, 100.0, "K_i of Eq. (25) (units of 1/xi)")
     kd: float = _check(nonnegative, 0.0, "K_d of Eq. (25) (units of s/xi)")
     max_force: float = _check(positive, 5.0, "bound on the controller's force |F_y| [N]")
     E_d: float | None = _check(_optional(positive), None,

@@ -20,5 +20,5 @@ control:            # retuned for the servo-held twin (control/energy.py docstri
                     # law and gains (§V-B): yoyo run --config yoyo/configs/paper.yaml
   alpha0: 190.0
   kp: 300.0
-  ki: 60.0
+  ki: 100.0
   kd: 0.0
