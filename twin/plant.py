@@ -127,6 +127,9 @@ class MujocoPlant:
         self._warning_number = self.data.warning.number      # a view: updated in place
         self._no_warning = bytes(self._warning_number.nbytes)
         self.hand_force_command = 0.0
+        #: called with 'before' and 'after' around each phase switch's state remap (or None);
+        #: :class:`yoyo.twin.energy.WobbleAudit` books the remap's energy jump with it
+        self.switch_hook = None
         self.sensor = ForceSensor(cfg)
         self.reset()
 
@@ -341,6 +344,8 @@ class MujocoPlant:
         ph = self.spool.phase(th1)
         if ph != self._phase:
             before = self._phase
+            if self.switch_hook is not None:
+                self.switch_hook("before")
             f = self._f_enter if ph == Phase.TRANSITION else 1.0 / self._f_enter
             if self._energy_switch:
                 e_before = self._mechanical_energy()
@@ -349,6 +354,8 @@ class MujocoPlant:
                 self._match_energy(e_before, p_before)
             else:
                 self._set_theta(th1, thd1 * f)
+            if self.switch_hook is not None:
+                self.switch_hook("after")
             edge = ev[0] if Phase.RIGHT in (before, ph) else ev[2]
             ts = t1 - dt * (1.0 - (edge - th0) / (th1 - th0))
             self.events.switch(ts, before, ph, float(d.site_xpos[self._site_centre, 2]))

@@ -260,12 +260,12 @@ class PlantConfig:
     string_damping: float = _check(nonnegative, 0.5, "elastic string damping [N s/m]")
     twist_stiffness: float = _check(nonnegative, 2e-4,
                                     "string torsion stiffness about its axis [N m/rad] (0: no twist DOF)")
-    twist_damping: float = _check(nonnegative, 2e-6, "string torsion damping [N m s/rad]")
+    twist_damping: float = _check(nonnegative, 2e-5, "string torsion damping [N m s/rad]")
     twist_coupling: float = _check(_range(0.0, 1.0), 0.2,
                                    "fraction of the axle friction torque that twists the string [-]")
     wobble_stiffness: float = _check(nonnegative, 5e-3,
                                      "tilt stiffness of the spin axis [N m/rad] (0: no wobble DOF)")
-    wobble_damping: float = _check(nonnegative, 1e-5, "tilt damping of the spin axis [N m s/rad]")
+    wobble_damping: float = _check(nonnegative, 1e-4, "tilt damping of the spin axis [N m s/rad]")
     transverse_inertia: float = _check(_range(0.5, 2.0), 0.6,
                                        "transverse moment of inertia of the yo-yo / J [-] (at least "
                                        "0.5, a thin disc: I_x + I_z >= I_y for any rigid body)")
