@@ -264,14 +264,15 @@ def test_plant_range_edges_run_or_name_the_effect(key, value):
 
 def test_instability_names_the_effect_and_the_timestep():
     """A plant that diverges stops with a PlantError naming the effect and plant.timestep.
-    5 ms is 20x the default step: the full plant with the hand clamped diverges in its first
-    bounces (the wobble grows past TILT_LIMIT before MuJoCo's acceleration check trips)."""
-    ts = 0.005
+    10 ms is 40x the default step: the full plant with the hand clamped diverges in its first
+    bounce (the wobble grows past TILT_LIMIT before MuJoCo's acceleration check trips; at 5 ms
+    the damped wobble of docs/wobble.md lasts past 3 s)."""
+    ts = 0.01
     cfg = load_config(overrides=[f"plant.timestep={ts}", f"plant.equality_timeconst={2 * ts}",
                                  f"run.control_rate={1 / ts}", f"sensor.rate={1 / ts}"])
     plant = MujocoPlant(cfg, hand_mode="fixed")
     with pytest.raises(PlantError, match=r"out of its stable range .* change .*plant\..*"
-                                         r"plant\.timestep = 0\.005 s") as info:
+                                         r"plant\.timestep = 0\.01 s") as info:
         for _ in range(int(3.0 / ts)):
             plant.step(1)
     assert "\n" not in str(info.value)
