@@ -69,6 +69,7 @@ class WobbleAudit:
             raise ValueError("WobbleAudit: the plant has no wobble or no twist joint (plant.preset "
                              "must be full with plant.wobble_stiffness > 0 and plant.twist_stiffness > 0)")
         self.plant, self.model, self.data = plant, m, plant.data
+        self._plant_step = plant.step            # (so that plant.step = audit.step works)
         self._w = np.array([names.index("tilt"), names.index("twist")])
         self._o = np.array([i for i in range(m.nv) if i not in self._w])
         self._o_group = [DOF_GROUPS.get(names[i], names[i]) for i in self._o]
@@ -115,7 +116,10 @@ class WobbleAudit:
         return self.energy() - self.E_start - sum(self.work.values())
 
     def step(self, n: int = 1) -> None:
-        """Advance the plant ``n`` timesteps, one :meth:`MujocoPlant.step` each, booking the work."""
+        """Advance the plant ``n`` timesteps, one :meth:`MujocoPlant.step` each, booking the work.
+
+        It can stand in for the plant's own ``step`` (``plant.step = audit.step``), e.g. in a
+        closed loop: tools/wobble_audit.py."""
         m, d = self.model, self.data
         w, o = self._w, self._o
         M0, M1, work = self._M0, self._M1, self.work
@@ -135,7 +139,7 @@ class WobbleAudit:
             Mwo = M0[np.ix_(w, o)].copy()
             Mww0 = M0[np.ix_(w, w)].copy()
             switched = len(self.switches)
-            self.plant.step(1)
+            self._plant_step(1)
             # the velocities the step made (before a phase switch's remap, which is booked apart)
             v_end = self._v_before_switch if len(self.switches) > switched else d.qvel
             qacc_o = (v_end[o] - qvel[o]) / dt
