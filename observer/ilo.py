@@ -60,7 +60,8 @@ from yoyo.observer.linearize import state_indices
 from yoyo.observer.model import Phase, YoyoModel
 from yoyo.observer.propagator import Propagator
 
-__all__ = ["ImpulsiveLuenbergerObserver", "ObserverUpdate", "observer_gain", "SPEED_PLAUSIBLE", "SPURIOUS_DOUBT"]
+__all__ = ["ImpulsiveLuenbergerObserver", "ObserverUpdate", "observer_gain", "SPEED_PLAUSIBLE",
+           "SPURIOUS_DOUBT"]
 
 #: A model whose |θ̇| at a bottom is below this fraction of the speed the pulse peak gives
 #: (m (g + r θ̇²)) is implausible and re-synchronised: the peak speed's own error on the full

@@ -60,8 +60,16 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
         calibration: ``params`` {name: {value, std}}, ``alpha0`` (rescaled so that α0 e stays as
         configured), ``residual_rms`` [N], ``n_samples``, ``release`` [s], ``wall_time`` [s].
     """
-    from yoyo.observer.identify import (FLAG_REL_HALF_WIDTH, PHYSICAL, Z95, Channel, Problem, detect_release,
-                                        fit, identifiable_default)
+    from yoyo.observer.identify import (
+        FLAG_REL_HALF_WIDTH,
+        PHYSICAL,
+        Z95,
+        Channel,
+        Problem,
+        detect_release,
+        fit,
+        identifiable_default,
+    )
 
     wall = time.perf_counter()
     log = drop_log(cfg, plant)
