@@ -69,6 +69,10 @@ __all__ = ["ImpulsiveLuenbergerObserver", "ObserverUpdate", "observer_gain", "SP
 #: the θ innovation is small whatever the speed) trips it.
 SPEED_PLAUSIBLE = 0.5
 
+#: A correction over the last half cycle after missed bottoms is kept only if its |θ̇| is within
+#: this fraction of the pulse peak's closed-form speed (itself good to a few percent).
+SPEED_AGREE = 0.1
+
 #: How many pulses in a row, each a quarter turn or more from the bottom of a model that tracked
 #: the last one, are rejected as not bottoms before the next one re-synchronises the model.
 SPURIOUS_DOUBT = 2
@@ -146,7 +150,7 @@ class ImpulsiveLuenbergerObserver:
     """
 
     def __init__(self, cfg: Config, x0=None, t0: float = 0.0, expected_interval: float = 0.5,
-                 gate: float | None = None, history: float = 0.5, hand=None):
+                 gate: float | None = None, history: float = 1.0, hand=None):
         mcfg = replace(cfg.model, theta_s="held")
         # the model's hand runs the robot's own holding servo on the model's hand; the input u
         # given per tick is the controller's pull beyond holding (the robot knows both)
@@ -344,11 +348,40 @@ class ImpulsiveLuenbergerObserver:
                 self._doubted += 1
                 upd.status = "rejected"
                 return zb
+            Phi = self._last_half_cycle_phi(t_event) if half_cycles > 1 and not (far or implausible) else None
+            if Phi is not None:
+                # bottoms were missed but the model, which ran through them by itself, has its
+                # bottom within the gate: correct over the last half cycle alone (its Φ is the
+                # one the gain is placed for), so the spin rate is corrected too — unless the
+                # corrected rate disagrees with the pulse peak's (the model drifted too far over
+                # the gap for the linearisation)
+                z = self._gain_correction(upd, zb, innov, Phi)
+                if upd.status == "corrected" and (peak_speed is None or
+                                                  abs(abs(z[1]) / peak_speed - 1.0) <= SPEED_AGREE):
+                    return z
+                upd.gain, upd.eigenvalues = [], []
             upd.status = "resync"
             direction = self._direction_after(t_event, zb[1])
             return np.array([self.theta_bottom, direction * self.resync_speed(innov[0], zb[1], peak_tension)]
                             + list(zb[2:]))
-        Phi_b = self.Phi[np.ix_(self.block, self.block)]
+        return self._gain_correction(upd, zb, innov, self.Phi)
+
+    def _last_half_cycle_phi(self, t_event: float) -> np.ndarray | None:
+        """Φ from one half cycle before t_event to t_event, Φ(t_event) Φ(t_m)⁻¹ from the tick
+        history (None if the history does not reach back that far or Φ(t_m) is singular)."""
+        t_m = t_event - self._half_cycle
+        tick = next((k for k in reversed(self.history) if k.t <= t_m), None)
+        if tick is None or tick is self.history[0]:
+            return None
+        try:
+            return self.Phi @ np.linalg.inv(tick.Phi)
+        except np.linalg.LinAlgError:
+            return None
+
+    def _gain_correction(self, upd: ObserverUpdate, zb: np.ndarray, innov: np.ndarray,
+                         Phi: np.ndarray) -> np.ndarray:
+        """Eq. (10) with the gain placed for Φ (the reduced state's transition matrix)."""
+        Phi_b = Phi[np.ix_(self.block, self.block)]
         try:
             L = observer_gain(Phi_b, self.C, self.poles)
         except (ValueError, np.linalg.LinAlgError):

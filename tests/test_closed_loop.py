@@ -55,8 +55,10 @@ def test_observer_converges_from_a_20_percent_speed_error():
     """Observer only (no pull), analytic-equivalent plant: a +20% θ̇ error injected mid-fall
     (t = 0.3 s, θ̇ ≈ 25 rad/s) must contract at least as fast as the placed eigenvalues
     (spectral radius 0.45 per event): below 0.45 x 20% at the first bottom and below 1% from
-    the second on (measured: 4.1%, then <= 0.9%)."""
-    cfg = load_config(overrides=["run.control=false", "plant.preset=analytic-equivalent"])
+    the second on (measured: 4.1%, then <= 0.9%). The observer's model is the plant's own
+    (TABLE II, no self-calibration: the drop fit's θ_s-held model is not exactly the plant)."""
+    cfg = load_config(overrides=["run.control=false", "plant.preset=analytic-equivalent",
+                                 "observer.calibration=none"])
     r = ClosedLoop.from_config(cfg, "mujoco").run(6.0, hooks=[_Kick(0.3, 1.2)]).to_json()
     errs = np.abs([b["theta_dot_error"] for b in r["bottoms"]])
     assert len(errs) >= 5

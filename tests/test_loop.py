@@ -91,11 +91,12 @@ def test_hooks_see_every_tick_and_can_stop_the_run():
     assert h.events == len(res.records) >= 1
 
 
-def test_observer_resynchronises_after_three_missed_bottoms():
+def test_observer_recovers_after_three_missed_bottoms():
     """The 7th-9th bottoms never reach the sensor (a fault hook on what the robot reads): the next
-    real pulse comes ~4 half cycles after the last accepted one, a quarter turn or more from the
-    model's bottom, so the observer re-synchronises (direction from the count of half cycles,
-    speed from the pulse peak) and is back within the nominal few percent two bottoms later."""
+    real pulse comes ~4 half cycles after the last accepted one. The model ran through the missed
+    bottoms by itself and (calibrated) still has its bottom within the gate, so the observer
+    corrects over the last half cycle alone (not a resync that keeps the model's speed), and its
+    errors are back within the nominal few percent."""
     cfg = load_config()
     loop = ClosedLoop.from_config(cfg, "mujoco")
     miss = MissedBottoms(cfg, pattern=lambda k: k in (6, 7, 8))
@@ -106,11 +107,12 @@ def test_observer_resynchronises_after_three_missed_bottoms():
     gap = [i for i in range(1, len(b)) if b[i]["t"] - b[i - 1]["t"] > 2.5]
     assert len(gap) == 1, "expected one gap of three missed bottoms"
     after = b[gap[0]:]
-    assert after[0]["status"] == "resync"
-    # the resync's speed comes from the pulse peak (closed form m(g + r θ̇²)): within 5 %
+    assert after[0]["status"] == "corrected"
+    # within the 5 % of a resync from the pulse peak (closed form m(g + r θ̇²), good to ~5 % on
+    # the full plant): the correction is no worse than the fallback
     assert abs(after[0]["theta_dot_error"]) < 0.05
-    # the sign is right (the 3 missed bottoms did not flip it) and the errors settle to the
-    # nominal level of the full plant (max ~1.8 % in 120 s runs) within a few bottoms
+    # the sign is right (the 3 missed bottoms did not flip it) and the errors stay at the
+    # nominal level of the full plant (max ~1.8 % in 120 s runs uncalibrated) within a few bottoms
     errs = np.abs([x["theta_dot_error"] for x in after[3:] if x.get("theta_dot_error") is not None])
     assert errs.size >= 5 and errs.max() < 0.035
     assert all(x["status"] == "corrected" for x in after[1:])

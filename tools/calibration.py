@@ -12,8 +12,6 @@ from the config's model.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from yoyo.config import Config
@@ -58,7 +56,8 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
     (Config, dict)
         ``cfg`` with ``model.params.*`` set to the identified parameters, and a record of the
         calibration: ``params`` {name: {value, std}}, ``alpha0`` (rescaled so that α0 e stays as
-        configured), ``residual_rms`` [N], ``n_samples``, ``release`` [s], ``wall_time`` [s].
+        configured), ``residual_rms`` [N], ``n_samples``, ``release`` [s] (no wall time: the same
+        seed gives the same record, byte for byte).
     """
     from yoyo.observer.identify import (
         FLAG_REL_HALF_WIDTH,
@@ -71,7 +70,6 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
         identifiable_default,
     )
 
-    wall = time.perf_counter()
     log = drop_log(cfg, plant)
     t0, hold = detect_release(log["t"], log["force"])
     problem = Problem([Channel("force", log["t"], log["force"])], cfg.model_params, cfg.model,
@@ -92,6 +90,5 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
     info = {"params": {n: {"value": v, "std": s} for n, (v, s) in found.items()},
             "alpha0": calibrated.control.alpha0,
             "residual_rms": {k: float(v) for k, v in res.residual_rms.items()},
-            "n_samples": int(log["t"].size), "release": float(res.values().get("t0", t0)),
-            "wall_time": time.perf_counter() - wall}
+            "n_samples": int(log["t"].size), "release": float(res.values().get("t0", t0))}
     return calibrated, info
