@@ -39,7 +39,8 @@ def print_summary(res: dict) -> None:
     cal = res.get("calibration")
     if cal:
         found = ", ".join(f"{n} {v['value']:.4g}" for n, v in cal["params"].items())
-        print(f"  self-calibration (drop test) {found} (SI); alpha0 {cal['alpha0']:.4g}")
+        print(f"  self-calibration (drop test) {cal['variant']} model, {found} (SI); "
+              f"alpha0 {cal['alpha0']:.4g}")
     print(f"  bounces                      {s['bounces']}")
     print(f"  climb mean (all)             {fmt(s['climb_mean'], '.4f')} m")
     print(f"  climb mean after 10th bottom {fmt(s['climb_mean_after_10'], '.4f')} m, "

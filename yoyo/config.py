@@ -327,6 +327,11 @@ class ObserverConfig:
                               "none: the model believes model.params; drop: before the trick the "
                               "robot drops the yo-yo from its locked hand, fits its own force log "
                               "(yoyo identify) and believes the identified m, r, l_w, J, e")
+    calibration_model: str = _check(_choice("config", "best"), "best",
+                                    "drop calibration: fit model.variant only (config), or also "
+                                    "the other variant when model.variant fits the drop poorly "
+                                    "(force residual > 2 x sensor.noise) and believe the one that "
+                                    "fits best (best)")
     calibration_time: float = _check(_range(2.0, 60.0), 6.0,
                                      "drop calibration: time the yo-yo bounces after the release [s]")
     calibration_hold: float = _check(_range(0.05, 10.0), 0.5,
