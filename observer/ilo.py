@@ -185,6 +185,7 @@ class ImpulsiveLuenbergerObserver:
         self._last_direction = 0.0
         self._half_cycle: float | None = None     # last interval between corrected bottoms [s]
         self._tracking = False          # the last accepted bottom was corrected, not resynced
+        self._t0 = t0
         self._doubted = 0               # far pulses rejected in a row since the last bottom
 
     # -- propagation (observer.propagator: compiled model, incremental Φ) -----------------------
@@ -366,10 +367,33 @@ class ImpulsiveLuenbergerObserver:
                             + list(zb[2:]))
         return self._gain_correction(upd, zb, innov, self.Phi)
 
+    def _margin(self) -> float:
+        """A quarter of the expected half cycle [s]: model bottoms closer than this to an event
+        belong to that event."""
+        return 0.25 * self.prop.partition * self.partitions
+
+    def _model_bottoms(self, t_from: float, t_to: float) -> list[float]:
+        """Times [s] in (t_from, t_to) at which the virtual yo-yo passed its own bottom, from the
+        tick history (oldest first; the history reaches back ~2 s)."""
+        tb = self.theta_bottom
+        out = []
+        prev = None
+        for k in self.history:
+            if prev is not None and t_from < k.t < t_to:
+                a, b = prev.x[0] - tb, k.x[0] - tb
+                if a * b < 0.0 or (b == 0.0 and a != 0.0):
+                    out.append(prev.t + (k.t - prev.t) * a / (a - b))
+            prev = k
+        return out
+
     def _last_half_cycle_phi(self, t_event: float) -> np.ndarray | None:
-        """Φ from one half cycle before t_event to t_event, Φ(t_event) Φ(t_m)⁻¹ from the tick
-        history (None if the history does not reach back that far or Φ(t_m) is singular)."""
-        t_m = t_event - self._half_cycle
+        """Φ from the virtual yo-yo's own last bottom before t_event to t_event,
+        Φ(t_event) Φ(t_m)⁻¹ from the tick history (None if the history holds no such bottom or
+        Φ(t_m) is singular)."""
+        own = self._model_bottoms(-math.inf, t_event - self._margin())
+        if not own:
+            return None
+        t_m = own[-1]
         tick = next((k for k in reversed(self.history) if k.t <= t_m), None)
         if tick is None or tick is self.history[0]:
             return None
@@ -404,8 +428,10 @@ class ImpulsiveLuenbergerObserver:
         # the corrected state may sit on the other side of a phase boundary: fine, the phase is
         # a function of θ alone
         if self._last_event_t is not None and upd.status == "corrected":
-            # the interval may span missed bottoms: count them with the last half cycle
-            n = max(1, round(upd.interval / self._half_cycle)) if self._half_cycle else 1
+            # the interval may span missed bottoms: count them with the last half cycle (or,
+            # before one was measured, with the virtual yo-yo's own)
+            hc = self._half_cycle or self._model_half_cycle(upd.t_event)
+            n = max(1, round(upd.interval / hc)) if hc else 1
             self._half_cycle = upd.interval / n
             self.prop.partition = max(self._half_cycle, 0.05) / self.partitions
         self._last_event_t = upd.t_event
@@ -427,11 +453,20 @@ class ImpulsiveLuenbergerObserver:
         return self._last_direction * (-1.0) ** self._half_cycles_since(t_event)
 
     def _half_cycles_since(self, t_event: float) -> int:
-        """Half cycles since the last accepted bottom, by the last interval between corrected
-        bottoms (1 before one was measured, or with no bottom yet)."""
+        """Half cycles since the last accepted bottom (or the start), by the last interval
+        between corrected bottoms; before one was measured, by the virtual yo-yo's own bottoms
+        in between (at least 2 if it passed one, else 1)."""
         if self._half_cycle is None or self._last_event_t is None:
-            return 1
+            ref = self._t0 if self._last_event_t is None else self._last_event_t
+            m = self._margin()
+            return 1 + len(self._model_bottoms(ref + m, t_event - m))
         return max(1, round((t_event - self._last_event_t) / self._half_cycle))
+
+    def _model_half_cycle(self, t_event: float) -> float | None:
+        """The virtual yo-yo's own last half cycle before t_event [s] (None without two bottoms
+        in the history)."""
+        own = self._model_bottoms(-math.inf, t_event - self._margin())
+        return own[-1] - own[-2] if len(own) >= 2 else None
 
     def resync_speed(self, innovation: float, theta_dot: float, peak_tension: float | None) -> float:
         """|θ̇| [rad/s] to re-synchronise with.
