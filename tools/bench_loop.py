@@ -23,6 +23,10 @@ def bench_closed_loop(cfg: Config, repeat: int = 3) -> dict:
     from yoyo.tools.closed_loop import ClosedLoop, control_substeps, make_plant
     from yoyo.twin.bench import best_interleaved
 
+    # the loop's per-tick cost: the self-calibration is a one-off before a run (a 6.5 s drop
+    # and a fit), timed on its own below
+    cal_cfg = cfg
+    cfg = cfg.with_overrides({"observer.calibration": "none"})
     plant = make_plant(cfg, "mujoco")
     n_sub = control_substeps(1.0 / cfg.run.control_rate, plant.timestep)
     n_ticks = int(round(DURATION * cfg.run.control_rate))
@@ -46,6 +50,11 @@ def bench_closed_loop(cfg: Config, repeat: int = 3) -> dict:
         t = round(t + 1e-3, 9)
         obs.step(t, 0.0)
     t_upd, _ = best_of(lambda: obs.correct(t - 0.05, 0.0), 1)
-    return {"ratios": {"closed_loop_vs_plant": t_plant / t_loop},
-            "costs": {"closed_loop_tick": t_loop / n_ticks, "plant_loop_tick": t_plant / n_ticks,
-                      "observer_event_update": t_upd}}
+    costs = {"closed_loop_tick": t_loop / n_ticks, "plant_loop_tick": t_plant / n_ticks,
+             "observer_event_update": t_upd}
+    if cal_cfg.observer.calibration == "drop":
+        from yoyo.tools.calibration import self_calibrate
+
+        t_cal, _ = best_of(lambda: self_calibrate(cal_cfg), 1)
+        costs["self_calibration"] = t_cal
+    return {"ratios": {"closed_loop_vs_plant": t_plant / t_loop}, "costs": costs}

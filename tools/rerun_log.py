@@ -657,6 +657,9 @@ def bench_rerun_logging(cfg, repeat: int = 3, duration: float = 20.0, plant: str
     from yoyo.tools.closed_loop import run_closed_loop
     from yoyo.twin.bench import best_interleaved
 
+    # the logging's cost per simulated second: the self-calibration before a run logs nothing
+    cfg = cfg.with_overrides({"observer.calibration": "none"})
+
     def bare():
         return run_closed_loop(cfg, duration, plant=plant)
 
