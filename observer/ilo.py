@@ -41,9 +41,12 @@ What the paper leaves open, decided here:
   as not a bottom (a knock on the string), up to :data:`SPURIOUS_DOUBT` in a row; the next one
   re-synchronises.
 - **Missed event.** The model runs on through its own bottom; the next event comes about two
-  (or more) half cycles after the last one, counted with the last measured interval, and the
-  observer re-synchronises there instead of correcting with Φ over the long interval, where the
-  linearisation does not hold.
+  (or more) half cycles after the last one, counted with the last measured interval (before one
+  was measured, with the model's own bottoms in the tick history). Φ over the whole interval is
+  not used (the linearisation does not hold over several half cycles): if the model still has
+  its bottom within the gate, the event is corrected with Φ from the model's own last bottom,
+  Φ(t_k) Φ(t_m)⁻¹, and the result kept if its |θ̇| agrees with the pulse peak's within
+  :data:`SPEED_AGREE`; otherwise the observer re-synchronises.
 """
 
 from __future__ import annotations
@@ -145,6 +148,9 @@ class ImpulsiveLuenbergerObserver:
         First guess of the time between bottoms [s] (then the last measured interval).
     gate : float, optional
         θ innovation beyond which an event is implausible [rad] (default ``observer.gate``).
+    history : float
+        Ticks kept for the late-detection replay and the missed-bottom correction, in units of
+        2000 ticks (1.0: 2 s at 1 kHz; it must reach back more than a half cycle).
     hand : HandConfig, optional
         The robot's hand as the closed loop runs it (default ``cfg.hand``).
     """
@@ -442,9 +448,8 @@ class ImpulsiveLuenbergerObserver:
 
     def _direction_after(self, t_event: float, theta_dot: float) -> float:
         """The sign of θ̇ at a bottom at t_event: bottoms alternate in direction, so it flips once
-        per half cycle since the last accepted bottom — counted with the last interval between
-        two corrected bottoms (so that missed bottoms are counted in), or taken as one before
-        such an interval was measured; the model's own sign when there was no bottom yet.
+        per half cycle since the last accepted bottom (:meth:`_half_cycles_since`, so that missed
+        bottoms are counted in); the model's own sign when there was no bottom yet.
 
         The force at the hand does not show the spin's direction (both directions give the same
         pulse): after a long gap this count is a guess."""
