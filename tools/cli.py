@@ -33,6 +33,7 @@ SUBCOMMANDS = {
     "identify": "yoyo.tools.cmd_identify",
     "campaign": "yoyo.tools.campaign.cli",
     "soak": "yoyo.tools.cmd_soak",
+    "calibrate": "yoyo.tools.cmd_calibrate",
 }
 
 
