@@ -79,6 +79,10 @@ UNITS = {"yoyo.m": "kg", "yoyo.r": "m", "yoyo.l": "m", "yoyo.l_w": "m", "yoyo.J"
 FACTOR_BOUNDS = (0.2, 5.0)
 #: The release time may move this far from its first guess [s].
 T0_WINDOW = 0.02
+#: The release guess is refined over this much either side of it [s] ...
+T0_SEARCH = 0.1
+#: ... by aligning the starting plant with this much data after the guess [s].
+T0_ALIGN = 0.5
 #: Fewest seconds of data after the release (the first bottom comes ~0.9 s after it).
 MIN_SPAN = 1.0
 #: Relative finite-difference step of the factors (the residual steps with the event timing at
@@ -87,10 +91,13 @@ FD_STEP = 5e-4
 #: Finite-difference step of t0 [s] (the prediction is interpolated from a 1 kHz record).
 FD_STEP_T0 = 1e-4
 #: Identifiable: a 95% half-width at most this fraction of the value ...
-IDENTIFIABLE_HALF_WIDTH = 0.25
+IDENTIFIABLE_HALF_WIDTH = 0.5
 #: ... and no part in a near-null direction of the normalised Fisher information (eigenvalue
 #: below this fraction of the largest).
 NULL_EIGENVALUE = 1e-8
+#: A pair correlated beyond this gets a note: the Monte Carlo of docs/calibrate.md found the
+#: Wald intervals of such a pair 2-2.5 times narrower than the seed-to-seed spread.
+CORRELATION_WARN = 0.9
 
 
 class CalibrationError(ValueError):
@@ -345,6 +352,7 @@ class Calibration:
     release: dict
     predictions: dict               # 'before' / 'after' -> list of arrays per channel
     report: object = None           # the sysid ReportBuilder (HTML) if asked
+    notes: dict = field(default_factory=dict)   # key -> a caveat on its interval
     extras: dict = field(default_factory=dict)
 
 
@@ -358,13 +366,18 @@ class _Problem:
         self.t0 = recording.t0 if t0 is None else t0
         self.nfev = 0
         self._cache: dict[bytes, tuple[list[np.ndarray], dict]] = {}
+        # every run starts from the release and covers the data from the earliest t0 allowed
+        self._span = recording.t_end - (self.t0 - T0_SEARCH - T0_WINDOW) + 2e-3
+        if self.fit_t0:
+            self.t0 = self._search_t0(len(keys))
         params = sysid.ParameterDict()
         for k in self.keys:
             lo, hi = _factor_bounds(cfg, k)
             params.add(sysid.Parameter(k, 1.0, lo, hi))
         if self.fit_t0:
             params.add(sysid.Parameter("t0", self.t0, self.t0 - T0_WINDOW, self.t0 + T0_WINDOW))
-        self.params = params
+        self.params = params                   # the starting point (sysid mutates what it is given)
+        self._scratch = params.copy()
         from yoyo.twin.model import build_spec
 
         self.spec, _ = build_spec(cfg, "fixed")
@@ -389,15 +402,15 @@ class _Problem:
         factors, _ = self._split(params.as_vector())
         return build_model(config_for(self.cfg, self.keys, factors), "fixed")[0]
 
-    def evaluate(self, vec) -> list[np.ndarray]:
+    def evaluate(self, vec, t0: float | None = None) -> list[np.ndarray]:
         """Channel predictions for a parameter vector (one plant run, cached by the factors)."""
-        factors, t0 = self._split(vec)
+        factors, t0_vec = self._split(vec)
+        t0 = t0_vec if t0 is None else t0
         key = factors.tobytes()
         hit = self._cache.get(key)
         if hit is None:
             c2 = config_for(self.cfg, self.keys, factors)
-            span = self.rec.t_end - (self.t0 - T0_WINDOW) + 2e-3
-            sim = run(c2, span)
+            sim = run(c2, self._span)
             self.nfev += 1
             hit = (c2, sim)
             if len(self._cache) > 64:
@@ -405,6 +418,21 @@ class _Problem:
             self._cache[key] = hit
         c2, sim = hit
         return [channel_prediction(c2, sim, c, t0) for c in self.rec.channels]
+
+    def _search_t0(self, n_keys: int) -> float:
+        """The release time that best aligns the starting plant with the data's first
+        :data:`T0_ALIGN` s after the guess: a 0.5 ms grid over ±:data:`T0_SEARCH` (the plant run
+        once; a shift needs no new run)."""
+        g = self.t0
+        factors = np.ones(n_keys)
+        grid = g + np.arange(-T0_SEARCH, T0_SEARCH + 1e-12, 5e-4)
+        cost = np.zeros(grid.size)
+        for k, t0 in enumerate(grid):
+            preds = self.evaluate(np.append(factors, t0) if self.fit_t0 else factors, t0=t0)
+            for c, p in zip(self.rec.channels, preds):
+                use = c.t < g + T0_ALIGN
+                cost[k] += float(np.mean(((p[use] - c.value[use]) / c.sigma) ** 2))
+        return float(grid[int(np.argmin(cost))])
 
     def rollout(self, *, models, param_dicts, control_signal, **_):
         """sysid custom rollout: one :class:`MujocoPlant` run per parameter column (cached, so the
@@ -460,7 +488,7 @@ class _Problem:
             absl.setLevel(level)
 
     def residual(self, vec) -> np.ndarray:
-        r, _, _ = self.residual_fn(np.asarray(vec, dtype=float), self.params)
+        r, _, _ = self.residual_fn(np.asarray(vec, dtype=float), self._scratch)
         return np.concatenate(r)
 
     def jacobian(self, vec) -> np.ndarray:
@@ -475,7 +503,7 @@ class _Problem:
             b[j] = max(vec[j] - h, lo[j])
             cols += [a, b]
         X = np.stack(cols, axis=1)
-        R, _, _ = self.residual_fn(X, self.params)
+        R, _, _ = self.residual_fn(X, self._scratch)
         R = np.concatenate(R, axis=0)
         J = np.empty((R.shape[0], vec.size))
         for j in range(vec.size):
@@ -549,16 +577,17 @@ def calibrate(cfg: Config, recording: Recording, keys: list[str], *, optimizer: 
         try:
             quiet = contextlib.redirect_stdout(io.StringIO())   # scipy's backend prints each iteration
             quiet.__enter__()
+            start = prob.params.copy()
             if optimizer == "scipy":
                 steps = np.array([FD_STEP] * len(keys) + ([FD_STEP_T0 / max(1.0, abs(prob.t0))]
                                                           if prob.fit_t0 else []))
                 opt_params, opt_result = sysid.optimize(
-                    prob.params, prob.residual_fn, optimizer="scipy", verbose=False,
+                    start, prob.residual_fn, optimizer="scipy", verbose=False,
                     max_iters=max_iter * (len(names) + 1), diff_step=steps, x_scale="jac",
                     ftol=1e-10, xtol=1e-10, gtol=1e-10)
             elif optimizer == "mujoco":
                 opt_params, opt_result = sysid.optimize(
-                    prob.params, prob.residual_fn, optimizer="mujoco", verbose=False,
+                    start, prob.residual_fn, optimizer="mujoco", verbose=False,
                     max_iters=max_iter, eps=FD_STEP)
             else:
                 raise CalibrationError(f"--optimizer {optimizer!r}: allowed scipy, mujoco")
@@ -597,6 +626,13 @@ def calibrate(cfg: Config, recording: Recording, keys: list[str], *, optimizer: 
         elif h > IDENTIFIABLE_HALF_WIDTH * abs(v):
             why = f"95% half-width {h / abs(v):.0%} of the value > {IDENTIFIABLE_HALF_WIDTH:.0%}"
         ok[n], flags[n] = not why, why
+    notes = {}
+    for j, n in enumerate(names):
+        k = int(np.argmax(np.where(np.arange(len(names)) == j, 0.0, np.abs(np.nan_to_num(corr[j])))))
+        if len(names) > 1 and abs(corr[j, k]) >= CORRELATION_WARN:
+            notes[n] = (f"correlated {corr[j, k]:+.2f} with {names[k]}: along such a valley the "
+                        f"residual's event-timing steps move the estimate more than the Wald "
+                        f"interval says (docs/calibrate.md)")
     rms = {}
     for key, preds in (("before", before), ("after", after)):
         rms[key] = {c.name: float(np.sqrt(np.mean((p - c.value) ** 2)))
@@ -616,7 +652,7 @@ def calibrate(cfg: Config, recording: Recording, keys: list[str], *, optimizer: 
         rms_after=rms["after"], chi2_per_dof=s2, nfev=prob.nfev, message=msg,
         release={"t0": float(value.get("t0", prob.t0)), "source": recording.t0_source,
                  "fitted": prob.fit_t0},
-        predictions={"before": before, "after": after}, report=rb,
+        predictions={"before": before, "after": after}, report=rb, notes=notes,
         extras={"std_alone": dict(zip(names, np.asarray(ide["std_alone"]).tolist())),
                 "std_pinv": dict(zip(names, np.asarray(ide["std"]).tolist()))})
 

@@ -7,7 +7,7 @@ sysid report, no videos; with ``DIR/plotly.min.js`` beside it so that it renders
 ``DIR/fit.png`` (data against the plant before and after, and the residuals).
 
 JSON: ``params`` {key: {value, std, ci95: [lo, hi], rel_std, identifiable, flag, unit, initial,
-ci95_method}}, ``correlation`` {order, matrix}, ``residual_rms`` {before, after: {channel: rms}},
+ci95_method, note}}, ``correlation`` {order, matrix}, ``residual_rms`` {before, after: {channel: rms}},
 ``noise_sigma`` {channel: σ used as its weight}, ``chi2_per_dof``, ``identifiability``
 {singular_values, sensitivity, rel_std_alone}, ``identifiable`` {key: bool}, ``release`` {t0,
 source, fitted}, ``n_samples``, ``optimizer``, ``model_evaluations``, ``message``, ``files``.
@@ -31,7 +31,8 @@ from yoyo.tools.cli import UsageError, check_output_path, int_range, write_atomi
 HELP = "calibrate the MuJoCo plant (yoyo.*, plant.* keys) to a mocap and/or force recording (mujoco.sysid)"
 
 #: ``--fit`` default: the effects a drop pins down (docs/calibrate.md, identifiability table).
-DEFAULT_FIT = ("plant.string_stiffness", "plant.string_damping", "plant.coulomb_friction")
+DEFAULT_FIT = ("plant.string_stiffness", "plant.string_damping", "plant.coulomb_friction",
+               "plant.mass_offset")
 
 
 def add_arguments(p) -> None:
@@ -82,6 +83,8 @@ def print_table(cal) -> None:
         flag = "" if cal.identifiable[n] else f"NOT IDENTIFIABLE: {cal.flags[n]}"
         print(f"  {n:<26}{cal.initial[n]:>12.6g}{cal.value[n]:>13.6g}"
               f"{('—' if hw is None else f'{hw:.4g}'):>12}{rel:>10}  {UNITS[n]:<10} {flag}")
+    for n, note in cal.notes.items():
+        print(f"  note: {n} {note}")
     for c in cal.sigma:
         unit = "N" if c == "force" else "m"
         print(f"  RMS {c:<6} before {cal.rms_before[c]:.4g} {unit}, after {cal.rms_after[c]:.4g} {unit}"
@@ -197,7 +200,8 @@ def run(args, cfg: Config) -> dict:
         params[n] = {"value": cal.value[n], "std": cal.std[n], "ci95": [lo, hi],
                      "rel_std": cal.rel_std[n], "identifiable": cal.identifiable[n],
                      "flag": cal.flags[n], "unit": UNITS[n], "initial": cal.initial[n],
-                     "ci95_method": "wald (mujoco.sysid.calculate_intervals)"}
+                     "ci95_method": "wald (mujoco.sysid.calculate_intervals)",
+                     "note": cal.notes.get(n, "")}
     result = {
         "params": params,
         "correlation": {"order": list(cal.keys), "matrix": np.asarray(cal.correlation).tolist()},
