@@ -22,6 +22,9 @@ from yoyo.tools.cli import main
 pytest.importorskip("mujoco.sysid.report")
 
 SENSOR_NOISE, MOCAP_NOISE = 0.005, 5e-4        # the noise the recording was made with (the truth)
+#: bootstrap refits of the recovery test (the default is 6; 4 keeps the test near a minute, its
+#: Student-t interval with 3 degrees of freedom is correspondingly wider)
+BOOTSTRAP = 4
 
 
 def _run(argv):
@@ -55,7 +58,8 @@ def logs(tmp_path_factory):
 def recovered(logs):
     out, js = logs["dir"] / "cal", logs["dir"] / "cal.json"
     code, table, err = _run(["calibrate", "--mocap", str(logs["mocap"]), "--force", str(logs["force"]),
-                             "--fit", ",".join(CHANGED), "--out", str(out), "--json", str(js)])
+                             "--fit", ",".join(CHANGED), "--bootstrap", str(BOOTSTRAP), "--out", str(out),
+                             "--json", str(js)])
     assert code == 0, err
     return json.loads(js.read_text()), out, table
 
@@ -66,10 +70,10 @@ def test_recovery_of_three_changed_effects(recovered):
     for key, truth in CHANGED.items():
         p = res["params"][key]
         lo, hi = p["ci95"]
-        # within 3 reported std (99.7%): one seed cannot test a 95% coverage (with three keys a
-        # 95% check fails ~14% of the seeds by chance); the coverage of the 95% intervals over
-        # noise seeds is the Monte Carlo of docs/calibrate.md
-        assert abs(p["value"] - truth) <= 3.0 * p["std"], (key, p)
+        # the acceptance: the truth inside the reported 95% interval (the bootstrap's;
+        # their coverage over noise seeds is the Monte Carlo of docs/calibrate.md)
+        assert lo <= truth <= hi, (key, p)
+        assert p["ci95_method"].startswith("parametric bootstrap, 4 refits")
         assert p["initial"] == load_config(None, []).to_dict()["plant"][key.split(".")[1]]
         if p["identifiable"]:
             # the acceptance bound: a 95% interval no wider than +-25% of the value
@@ -81,6 +85,7 @@ def test_recovery_of_three_changed_effects(recovered):
     # the release time: the recording's hold is 0.3 s exactly
     assert res["release"]["fitted"] and abs(res["release"]["t0"] - HOLD) < 1e-4
     assert "NOT IDENTIFIABLE" not in table or "twist" in table
+    assert res["bootstrap"] == BOOTSTRAP and res["model_evaluations"] > 5 * 20   # 5 fits of >= 20 runs
 
 
 def test_residuals_reach_the_noise_the_recording_was_made_with(recovered):

@@ -88,6 +88,9 @@ MIN_SPAN = 1.0
 #: Relative finite-difference step of the factors (the residual steps with the event timing at
 #: the plant's 0.25 ms step; a step of 1e-8 resolves that jitter, not the slope).
 FD_STEP = 5e-4
+#: Forward and backward differences whose norms differ by more than this fraction straddle a
+#: jump of the residual: the flatter one is the slope.
+JUMP_TOLERANCE = 0.2
 #: Finite-difference step of t0 [s] (the prediction is interpolated from a 1 kHz record).
 FD_STEP_T0 = 1e-4
 #: Identifiable: a 95% half-width at most this fraction of the value ...
@@ -95,6 +98,8 @@ IDENTIFIABLE_HALF_WIDTH = 0.5
 #: ... and no part in a near-null direction of the normalised Fisher information (eigenvalue
 #: below this fraction of the largest).
 NULL_EIGENVALUE = 1e-8
+#: Stream of the bootstrap's noise in its seed sequence.
+BOOTSTRAP_STREAM = 13
 #: A pair correlated beyond this gets a note: the Monte Carlo of docs/calibrate.md found the
 #: Wald intervals of such a pair 2-2.5 times narrower than the seed-to-seed spread.
 CORRELATION_WARN = 0.9
@@ -359,7 +364,8 @@ class Calibration:
 class _Problem:
     """The sysid wiring: ParameterDict, build_model, custom rollout, modify_residual."""
 
-    def __init__(self, cfg: Config, recording: Recording, keys: list[str], t0: float | None):
+    def __init__(self, cfg: Config, recording: Recording, keys: list[str], t0: float | None,
+                 search_t0: bool = True):
         self.sysid = sysid = _import_sysid()
         self.cfg, self.rec, self.keys = cfg, recording, list(keys)
         self.fit_t0 = recording.fit_t0 and t0 is None
@@ -368,7 +374,7 @@ class _Problem:
         self._cache: dict[bytes, tuple[list[np.ndarray], dict]] = {}
         # every run starts from the release and covers the data from the earliest t0 allowed
         self._span = recording.t_end - (self.t0 - T0_SEARCH - T0_WINDOW) + 2e-3
-        if self.fit_t0:
+        if self.fit_t0 and search_t0:
             self.t0 = self._search_t0(len(keys))
         params = sysid.ParameterDict()
         for k in self.keys:
@@ -505,9 +511,21 @@ class _Problem:
         X = np.stack(cols, axis=1)
         R, _, _ = self.residual_fn(X, self._scratch)
         R = np.concatenate(R, axis=0)
+        r0 = self.residual(vec)
         J = np.empty((R.shape[0], vec.size))
         for j in range(vec.size):
-            J[:, j] = (R[:, 2 * j] - R[:, 2 * j + 1]) / (X[j, 2 * j] - X[j, 2 * j + 1])
+            fwd = (R[:, 2 * j] - r0) / (X[j, 2 * j] - vec[j]) if X[j, 2 * j] != vec[j] else None
+            bwd = (r0 - R[:, 2 * j + 1]) / (vec[j] - X[j, 2 * j + 1]) if X[j, 2 * j + 1] != vec[j] else None
+            sides = [d for d in (fwd, bwd) if d is not None]
+            # a parameter that moves a phase switch across a plant step makes the residual jump
+            # (docs/calibrate.md): a difference across the jump is far steeper than the slope on
+            # either side of it, so the flatter one-sided difference is kept when they disagree
+            a, b = (sides + sides)[:2]
+            na, nb = np.linalg.norm(a), np.linalg.norm(b)
+            if abs(na - nb) <= JUMP_TOLERANCE * max(na, nb):
+                J[:, j] = 0.5 * (a + b)
+            else:
+                J[:, j] = a if na < nb else b
         return J
 
 
@@ -538,8 +556,63 @@ def identifiability(J: np.ndarray, names: list[str], s2: float = 1.0) -> dict:
             "sensitivity": d.tolist()}
 
 
+def _bootstrap(cfg: Config, recording: Recording, prob: _Problem, x: np.ndarray, predicted,
+               optimizer: str, max_iter: int, n: int, seed: int) -> tuple[np.ndarray, int]:
+    """Parametric bootstrap of the whole fit: ``n`` refits, each from the same starting point
+    as the fit itself, to the plant's own prediction at the estimate plus fresh white noise of
+    each channel's σ (seeded). (Refits started at the estimate stop closer to it than the fit
+    did: the residual's event-timing steps hold them.)
+
+    Returns the refitted values (n x parameters, the keys' units; t0 [s] last if fitted) and
+    the plant runs they cost."""
+    t0_hat = float(x[-1]) if prob.fit_t0 else prob.t0
+    t0_start = float(prob.params["t0"].nominal[0]) if prob.fit_t0 else prob.t0
+    rng = np.random.default_rng([seed, BOOTSTRAP_STREAM])
+    out, nfev = [], 0
+    for _ in range(n):
+        chans = [Channel(c.name, c.t, p + rng.normal(0.0, c.sigma, c.t.size), c.sigma, c.unit)
+                 for c, p in zip(recording.channels, predicted)]
+        pb = _Problem(cfg, Recording(chans, t0_start, "bootstrap", prob.fit_t0), prob.keys,
+                      None if prob.fit_t0 else t0_hat, search_t0=False)
+        opt, _ = _optimize(pb, optimizer, max_iter)
+        v = opt.as_vector()
+        out.append([v[j] * _value(cfg, k) for j, k in enumerate(prob.keys)]
+                   + ([float(v[-1])] if prob.fit_t0 else []))
+        nfev += pb.nfev
+    return np.array(out), nfev
+
+
+def _optimize(prob: _Problem, optimizer: str, max_iter: int):
+    """:func:`mujoco.sysid.optimize` from ``prob.params`` (quiet); (params, result or None)."""
+    import logging as _logging
+
+    if max_iter <= 0:
+        return prob.params.copy(), None
+    sysid = prob.sysid
+    absl = _logging.getLogger("absl")
+    level = absl.level
+    absl.setLevel(_logging.ERROR)
+    start = prob.params.copy()
+    n = start.size
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):   # scipy's backend prints each iteration
+            if optimizer == "scipy":
+                steps = np.array([FD_STEP] * len(prob.keys) + ([FD_STEP_T0 / max(1.0, abs(prob.t0))]
+                                                               if prob.fit_t0 else []))
+                return sysid.optimize(start, prob.residual_fn, optimizer="scipy", verbose=False,
+                                      max_iters=max_iter * (n + 1), diff_step=steps, x_scale="jac",
+                                      ftol=1e-10, xtol=1e-10, gtol=1e-10)
+            if optimizer == "mujoco":
+                return sysid.optimize(start, prob.residual_fn, optimizer="mujoco", verbose=False,
+                                      max_iters=max_iter, eps=FD_STEP)
+            raise CalibrationError(f"--optimizer {optimizer!r}: allowed scipy, mujoco")
+    finally:
+        absl.setLevel(level)
+
+
 def calibrate(cfg: Config, recording: Recording, keys: list[str], *, optimizer: str = "scipy",
-              max_iter: int = 30, report: bool = False, t0: float | None = None) -> Calibration:
+              max_iter: int = 30, report: bool = False, t0: float | None = None,
+              bootstrap: int = 0, seed: int = 0) -> Calibration:
     """Fit ``keys`` of the MuJoCo plant to ``recording`` through :func:`mujoco.sysid.optimize`.
 
     Parameters
@@ -556,6 +629,14 @@ def calibrate(cfg: Config, recording: Recording, keys: list[str], *, optimizer: 
         Optimizer iterations (0: analyse the starting point only).
     report : bool
         Also build the sysid HTML report (:func:`mujoco.sysid.default_report`, no videos).
+    t0 : float, optional
+        The release time [s], fixed (default: the recording's guess, fitted).
+    bootstrap : int
+        Refits of a parametric bootstrap (:func:`_bootstrap`); with 2 or more, the standard
+        deviations are their spread and the 95% intervals Student-t with n - 1 degrees of
+        freedom around the estimate (the Wald ones stay in ``extras``).
+    seed : int
+        Seed of the bootstrap's noise.
 
     Returns
     -------
@@ -567,33 +648,7 @@ def calibrate(cfg: Config, recording: Recording, keys: list[str], *, optimizer: 
     x0 = prob.params.as_vector()
     names = list(keys) + (["t0"] if prob.fit_t0 else [])
     before = prob.evaluate(x0)
-    opt_params, opt_result = prob.params.copy(), None
-    if max_iter > 0:
-        import logging as _logging
-
-        absl = _logging.getLogger("absl")
-        level = absl.level
-        absl.setLevel(_logging.ERROR)
-        try:
-            quiet = contextlib.redirect_stdout(io.StringIO())   # scipy's backend prints each iteration
-            quiet.__enter__()
-            start = prob.params.copy()
-            if optimizer == "scipy":
-                steps = np.array([FD_STEP] * len(keys) + ([FD_STEP_T0 / max(1.0, abs(prob.t0))]
-                                                          if prob.fit_t0 else []))
-                opt_params, opt_result = sysid.optimize(
-                    start, prob.residual_fn, optimizer="scipy", verbose=False,
-                    max_iters=max_iter * (len(names) + 1), diff_step=steps, x_scale="jac",
-                    ftol=1e-10, xtol=1e-10, gtol=1e-10)
-            elif optimizer == "mujoco":
-                opt_params, opt_result = sysid.optimize(
-                    start, prob.residual_fn, optimizer="mujoco", verbose=False,
-                    max_iters=max_iter, eps=FD_STEP)
-            else:
-                raise CalibrationError(f"--optimizer {optimizer!r}: allowed scipy, mujoco")
-        finally:
-            quiet.__exit__(None, None, None)
-            absl.setLevel(level)
+    opt_params, opt_result = _optimize(prob, optimizer, max_iter)
     x = opt_params.as_vector()
     after = prob.evaluate(x)
     r = prob.residual(x)
@@ -606,12 +661,23 @@ def calibrate(cfg: Config, recording: Recording, keys: list[str], *, optimizer: 
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     sd = np.where(std > 0, std, 1.0)
     corr = cov / np.outer(sd, sd)
+    nfev_boot, boot = 0, None
+    if bootstrap >= 2 and max_iter > 0:
+        import scipy.stats
+
+        boot, nfev_boot = _bootstrap(cfg, recording, prob, x, after, optimizer, max_iter, bootstrap, seed)
+        t_mult = float(scipy.stats.t.ppf(0.975, bootstrap - 1))
     value, stdd, ci, rel, ok, flags, init = {}, {}, {}, {}, {}, {}, {}
+    wald = {}
     for j, n in enumerate(names):
         scale = 1.0 if n == "t0" else _value(cfg, n)
         v = float(x[j]) * scale
         s = float(std[j]) * abs(scale)
         h = float(half[j]) * abs(scale)
+        wald[n] = {"std": s, "ci95": [v - h, v + h] if math.isfinite(h) else [None, None]}
+        if boot is not None:
+            s = float(np.std(boot[:, j], ddof=1))
+            h = t_mult * s
         value[n], stdd[n] = v, s
         init[n] = float(x0[j]) * scale
         ci[n] = [v - h, v + h] if math.isfinite(h) else [None, None]
@@ -649,11 +715,14 @@ def calibrate(cfg: Config, recording: Recording, keys: list[str], *, optimizer: 
         flags=flags, correlation=np.nan_to_num(corr), singular_values=ide["singular_values"],
         sensitivity=dict(zip(names, ide["sensitivity"])),
         sigma={c.name: c.sigma for c in recording.channels}, rms_before=rms["before"],
-        rms_after=rms["after"], chi2_per_dof=s2, nfev=prob.nfev, message=msg,
+        rms_after=rms["after"], chi2_per_dof=s2, nfev=prob.nfev + nfev_boot, message=msg,
         release={"t0": float(value.get("t0", prob.t0)), "source": recording.t0_source,
                  "fitted": prob.fit_t0},
         predictions={"before": before, "after": after}, report=rb, notes=notes,
-        extras={"std_alone": dict(zip(names, np.asarray(ide["std_alone"]).tolist())),
+        extras={"wald": wald, "bootstrap": None if boot is None else boot.tolist(),
+                "ci95_method": ("wald (mujoco.sysid.calculate_intervals)" if boot is None else
+                                f"parametric bootstrap, {bootstrap} refits, Student t"),
+                "std_alone": dict(zip(names, np.asarray(ide["std_alone"]).tolist())),
                 "std_pinv": dict(zip(names, np.asarray(ide["std"]).tolist()))})
 
 

@@ -107,33 +107,35 @@ def identifiability(out: Path, duration: float = 6.0) -> None:
               f"condition {sv[0] / sv[-1]:.3g}")
 
 
-def montecarlo(out: Path, seeds: int = 8) -> None:
+def montecarlo(out: Path, seeds: int = 8, bootstrap: int = 6) -> None:
     fit = list(CHANGED)
     est = {k: [] for k in fit}
-    std = {k: [] for k in fit}
-    cov = {k: 0 for k in fit}
-    ok = {k: 0 for k in fit}
+    std = {m: {k: [] for k in fit} for m in ("bootstrap", "wald")}
+    cov = {m: {k: 0 for k in fit} for m in ("bootstrap", "wald")}
     for s in range(seeds):
         m, f = record(out, f"mc{s}", DURATION, HOLD, 100 + s, CHANGED)
-        res = _calibrate(out, f"mc{s}", m, f, fit)
+        res = _calibrate(out, f"mc{s}", m, f, fit, ["--bootstrap", str(bootstrap)])
         for k in fit:
             p = res["params"][k]
             est[k].append(p["value"])
-            std[k].append(p["std"])
-            lo, hi = p["ci95"]
-            cov[k] += int(lo <= CHANGED[k] <= hi)
-            ok[k] += int(p["identifiable"])
-        print(f"seed {100 + s}: " + ", ".join(f"{k} {res['params'][k]['value']:.5g}" for k in fit))
-    print(f"{seeds} noise seeds, {DURATION:g} s after a {HOLD:g} s hold, force + mocap")
-    print("| key | truth | mean estimate | mean reported std | spread (std of estimates) | "
-          "std / spread | 95% covered | identifiable |")
-    print("|---|---|---|---|---|---|---|---|")
+            for method, q in (("bootstrap", p), ("wald", p["wald"])):
+                std[method][k].append(q["std"])
+                lo, hi = q["ci95"]
+                cov[method][k] += int(lo <= CHANGED[k] <= hi)
+        print(f"seed {100 + s}: " + ", ".join(f"{k} {res['params'][k]['value']:.5g} "
+                                              f"(std {res['params'][k]['std']:.3g})" for k in fit))
+    print(f"{seeds} noise seeds, {DURATION:g} s after a {HOLD:g} s hold, force + mocap; "
+          f"--bootstrap {bootstrap}")
+    print("| key | truth | mean estimate | spread (std of estimates) | mean reported std: bootstrap "
+          "| std / spread | 95% covered | Wald (sysid) std | std / spread | 95% covered |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for k in fit:
         e = np.array(est[k])
         sp = float(np.std(e, ddof=1))
-        ms = float(np.mean(std[k]))
-        print(f"| `{k}` | {CHANGED[k]:.4g} | {e.mean():.5g} | {ms:.3g} ({ms / CHANGED[k]:.2%}) | "
-              f"{sp:.3g} | {ms / sp:.2f} | {cov[k]}/{seeds} | {ok[k]}/{seeds} |")
+        b, w = float(np.mean(std["bootstrap"][k])), float(np.mean(std["wald"][k]))
+        print(f"| `{k}` | {CHANGED[k]:.4g} | {e.mean():.5g} | {sp:.3g} ({sp / CHANGED[k]:.2%}) | "
+              f"{b:.3g} | {b / sp:.2f} | {cov['bootstrap'][k]}/{seeds} | {w:.3g} | {w / sp:.2f} | "
+              f"{cov['wald'][k]}/{seeds} |")
 
 
 def holdout(out: Path) -> None:
@@ -182,13 +184,14 @@ def main(argv=None) -> int:
     p.add_argument("what", choices=("identifiability", "montecarlo", "holdout", "cost"))
     p.add_argument("--out", help="directory for the recordings (default: a temporary one)")
     p.add_argument("--seeds", type=int, default=8, help="montecarlo: noise seeds (default 8)")
+    p.add_argument("--bootstrap", type=int, default=6, help="montecarlo: refits (default 6)")
     a = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(a.out) if a.out else Path(tmp)
         out.mkdir(parents=True, exist_ok=True)
         t = time.perf_counter()
         if a.what == "montecarlo":
-            montecarlo(out, a.seeds)
+            montecarlo(out, a.seeds, a.bootstrap)
         else:
             globals()[a.what](out)
         print(f"({time.perf_counter() - t:.0f} s)")

@@ -7,10 +7,11 @@ sysid report, no videos; with ``DIR/plotly.min.js`` beside it so that it renders
 ``DIR/fit.png`` (data against the plant before and after, and the residuals).
 
 JSON: ``params`` {key: {value, std, ci95: [lo, hi], rel_std, identifiable, flag, unit, initial,
-ci95_method, note}}, ``correlation`` {order, matrix}, ``residual_rms`` {before, after: {channel: rms}},
-``noise_sigma`` {channel: σ used as its weight}, ``chi2_per_dof``, ``identifiability``
-{singular_values, sensitivity, rel_std_alone}, ``identifiable`` {key: bool}, ``release`` {t0,
-source, fitted}, ``n_samples``, ``optimizer``, ``model_evaluations``, ``message``, ``files``.
+ci95_method, wald {std, ci95}, note}}, ``correlation`` {order, matrix} (of the Wald covariance),
+``residual_rms`` {before, after: {channel: rms}}, ``noise_sigma`` {channel: σ used as its
+weight}, ``chi2_per_dof``, ``identifiability`` {singular_values, sensitivity, rel_std_alone},
+``identifiable`` {key: bool}, ``release`` {t0, source, fitted}, ``n_samples``, ``optimizer``,
+``bootstrap``, ``model_evaluations``, ``message``, ``files``.
 SI units; factors and relative standard deviations are dimensionless.
 """
 
@@ -30,6 +31,8 @@ from yoyo.tools.cli import UsageError, check_output_path, int_range, write_atomi
 
 HELP = "calibrate the MuJoCo plant (yoyo.*, plant.* keys) to a mocap and/or force recording (mujoco.sysid)"
 
+#: ``--bootstrap`` default (docs/calibrate.md: the Monte Carlo of the intervals).
+DEFAULT_BOOTSTRAP = 6
 #: ``--fit`` default: the effects a drop pins down (docs/calibrate.md, identifiability table).
 DEFAULT_FIT = ("plant.string_stiffness", "plant.string_damping", "plant.coulomb_friction",
                "plant.mass_offset")
@@ -48,6 +51,10 @@ def add_arguments(p) -> None:
     p.add_argument("--max-iter", type=int_range("--max-iter", 0, 1000), default=30, metavar="N",
                    help="optimizer iterations (default 30; 0: only evaluate and analyse the "
                         "starting plant, e.g. its RMS error on another recording)")
+    p.add_argument("--bootstrap", type=int_range("--bootstrap", 0, 200), default=DEFAULT_BOOTSTRAP,
+                   metavar="N", help="parametric-bootstrap refits for the intervals (default "
+                   f"{DEFAULT_BOOTSTRAP}; 0: the Wald intervals of mujoco.sysid alone, which are too "
+                   "narrow along correlated pairs: docs/calibrate.md); seeded by run.seed")
     p.add_argument("--out", metavar="DIR",
                    help="write DIR/plant.yaml, DIR/report.html (+ plotly.min.js) and DIR/fit.png")
 
@@ -190,7 +197,8 @@ def run(args, cfg: Config) -> dict:
         check_keys(cfg, keys, rec)
         cal = calibrate(cfg, rec, keys, optimizer=args.optimizer, max_iter=args.max_iter,
                         report=out is not None,
-                        t0=None if args.release_time is None else float(args.release_time))
+                        t0=None if args.release_time is None else float(args.release_time),
+                        bootstrap=args.bootstrap, seed=cfg.run.seed)
     except CalibrationError as exc:
         raise UsageError(str(exc)) from None
     print_table(cal)
@@ -200,7 +208,7 @@ def run(args, cfg: Config) -> dict:
         params[n] = {"value": cal.value[n], "std": cal.std[n], "ci95": [lo, hi],
                      "rel_std": cal.rel_std[n], "identifiable": cal.identifiable[n],
                      "flag": cal.flags[n], "unit": UNITS[n], "initial": cal.initial[n],
-                     "ci95_method": "wald (mujoco.sysid.calculate_intervals)",
+                     "ci95_method": cal.extras["ci95_method"], "wald": cal.extras["wald"][n],
                      "note": cal.notes.get(n, "")}
     result = {
         "params": params,
@@ -216,6 +224,7 @@ def run(args, cfg: Config) -> dict:
         "plant": {"hand": "fixed", "preset": cfg.plant.preset, "swing": cfg.plant.swing},
         "optimizer": args.optimizer,
         "max_iter": args.max_iter,
+        "bootstrap": args.bootstrap,
         "model_evaluations": cal.nfev,
         "message": cal.message,
         "files": {},
