@@ -93,15 +93,16 @@ FD_STEP = 5e-4
 JUMP_TOLERANCE = 0.2
 #: Finite-difference step of t0 [s] (the prediction is interpolated from a 1 kHz record).
 FD_STEP_T0 = 1e-4
-#: Identifiable: a 95% half-width at most this fraction of the value ...
-IDENTIFIABLE_HALF_WIDTH = 0.5
+#: Identifiable: a 95% half-width at most this fraction of the value (the calibration issue's
+#: acceptance bound; ``yoyo identify`` uses 50%) ...
+IDENTIFIABLE_HALF_WIDTH = 0.25
 #: ... and no part in a near-null direction of the normalised Fisher information (eigenvalue
 #: below this fraction of the largest).
 NULL_EIGENVALUE = 1e-8
 #: Stream of the bootstrap's noise in its seed sequence.
 BOOTSTRAP_STREAM = 13
 #: A pair correlated beyond this gets a note: the Monte Carlo of docs/calibrate.md found the
-#: Wald intervals of such a pair 2-2.5 times narrower than the seed-to-seed spread.
+#: Wald intervals of such a pair narrower than the seed-to-seed spread.
 CORRELATION_WARN = 0.9
 
 

@@ -164,18 +164,21 @@ def cost(out: Path, repeats: int = 3) -> None:
     fit = list(CHANGED)
     m, f = record(out, "cost", DURATION, HOLD, 3, CHANGED)
     cfg = load_config(None, [])
-    ratios = []
-    for _ in range(repeats):
+    rows = []
+    for k in range(repeats + 1):
+        boot = "0" if k < repeats else "6"          # the fit alone, then once with the bootstrap
         t = time.perf_counter()
         run(cfg, DURATION + HOLD)
         sim = time.perf_counter() - t
         t = time.perf_counter()
-        res = _calibrate(out, "cost", m, f, fit)
+        res = _calibrate(out, "cost", m, f, fit, ["--bootstrap", boot])
         fit_t = time.perf_counter() - t
-        ratios.append(fit_t / sim)
-        print(f"calibration {fit_t:.2f} s ({res['model_evaluations']} plant runs), one run of "
-              f"{DURATION + HOLD:g} s {sim:.3f} s: ratio {fit_t / sim:.0f}")
-    print(f"cost in simulations: {min(ratios):.0f}-{max(ratios):.0f}")
+        rows.append((boot, fit_t / sim))
+        print(f"--bootstrap {boot}: calibration {fit_t:.2f} s ({res['model_evaluations']} plant runs), "
+              f"one run of {DURATION + HOLD:g} s {sim:.3f} s: ratio {fit_t / sim:.0f}")
+    r0 = [r for b, r in rows if b == "0"]
+    print(f"cost in simulations: {min(r0):.0f}-{max(r0):.0f} (fit alone), "
+          f"{rows[-1][1]:.0f} (with the default bootstrap)")
 
 
 def main(argv=None) -> int:
