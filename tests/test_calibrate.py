@@ -78,13 +78,14 @@ def test_recovery_of_three_changed_effects(recovered):
         if p["identifiable"]:
             # the issue's acceptance bound: a 95% interval no wider than +-25% of the value
             assert hi - p["value"] <= 0.25 * p["value"] and p["value"] - lo <= 0.25 * p["value"], key
-    # the string's stiffness (its ringing in the force) and the Coulomb friction (the decay of
-    # the bounces) are pinned by a drop: the Fisher information of docs/calibrate.md gives
-    # 0.03% and 0.24% (1 sigma) for them even with all eleven effects fitted together
-    assert res["identifiable"]["plant.string_stiffness"] and res["identifiable"]["plant.coulomb_friction"]
+    # the string's stiffness (its ringing in the force), the Coulomb friction (the decay of the
+    # bounces) and the mass offset are pinned by a drop: the Fisher information of
+    # docs/calibrate.md gives 0.04%, 2.1% and 0.7% (1 sigma) for them even with all eleven
+    # effects fitted together
+    assert all(res["identifiable"][k] for k in CHANGED), res["identifiable"]
     # the release time: the recording's hold is 0.3 s exactly
     assert res["release"]["fitted"] and abs(res["release"]["t0"] - HOLD) < 1e-4
-    assert "NOT IDENTIFIABLE" not in table or "twist" in table
+    assert "NOT IDENTIFIABLE" not in table
     assert res["bootstrap"] == BOOTSTRAP and res["model_evaluations"] > 5 * 20   # 5 fits of >= 20 runs
 
 
@@ -124,14 +125,15 @@ def test_outputs_plant_yaml_report_png(recovered, logs):
 
 
 def test_evaluate_only_is_deterministic_and_reads_the_mocap_release(logs, tmp_path):
-    """--max-iter 0 evaluates the starting plant (what the README's second-recording table
-    uses); twice gives the same JSON byte for byte. From the mocap alone the release comes from
-    y(t) and is fitted: within 1 ms of the recording's hold."""
+    """--max-iter 0 evaluates and analyses the starting plant (what the README's second-recording
+    table uses); twice gives the same JSON byte for byte. From the mocap alone the release comes
+    from y(t) (its alignment with the starting plant): within 1 ms of the recording's hold."""
     outs = []
     for k in range(2):
         js = tmp_path / f"e{k}.json"
-        code, _, err = _run(["calibrate", "--mocap", str(logs["mocap"]), "--fit", "plant.coulomb_friction",
-                             "--max-iter", "0", "--json", str(js)])
+        code, _, err = _run(["calibrate", "--mocap", str(logs["mocap"]), "--fit",
+                             "plant.coulomb_friction,plant.twist_damping", "--max-iter", "0",
+                             "--json", str(js)])
         assert code == 0, err
         outs.append(js.read_bytes())
     assert outs[0] == outs[1]
@@ -139,6 +141,10 @@ def test_evaluate_only_is_deterministic_and_reads_the_mocap_release(logs, tmp_pa
     assert res["release"]["source"] == "detected from the mocap"
     assert abs(res["release"]["t0"] - HOLD) < 1e-3
     assert res["residual_rms"]["before"] == res["residual_rms"]["after"]
+    # what the camera alone can tell (docs/calibrate.md): the friction (~1% alone), not the
+    # twist damping (~450% alone)
+    assert res["identifiable"]["plant.coulomb_friction"] and not res["identifiable"]["plant.twist_damping"]
+    assert "half-width" in res["params"]["plant.twist_damping"]["flag"]
 
 
 def _err(argv, out=None):

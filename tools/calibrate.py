@@ -633,9 +633,10 @@ def calibrate(cfg: Config, recording: Recording, keys: list[str], *, optimizer: 
     t0 : float, optional
         The release time [s], fixed (default: the recording's guess, fitted).
     bootstrap : int
-        Refits of a parametric bootstrap (:func:`_bootstrap`); with 2 or more, the standard
-        deviations are their spread and the 95% intervals Student-t with n - 1 degrees of
-        freedom around the estimate (the Wald ones stay in ``extras``).
+        Refits of a parametric bootstrap (:func:`_bootstrap`); with 2 or more, a parameter's
+        standard deviation is their spread and its 95% interval Student-t with n - 1 degrees
+        of freedom around the estimate, where that is wider than the Wald interval (which
+        stays in ``extras``).
     seed : int
         Seed of the bootstrap's noise.
 
@@ -677,8 +678,12 @@ def calibrate(cfg: Config, recording: Recording, keys: list[str], *, optimizer: 
         h = float(half[j]) * abs(scale)
         wald[n] = {"std": s, "ci95": [v - h, v + h] if math.isfinite(h) else [None, None]}
         if boot is not None:
-            s = float(np.std(boot[:, j], ddof=1))
-            h = t_mult * s
+            # the bootstrap adds the spread the local curvature cannot see (the residual's
+            # jumps); a few refits can also come out narrower than the curvature allows by
+            # chance, or when the estimate sits near the start: never below the Wald interval
+            sb = float(np.std(boot[:, j], ddof=1))
+            if t_mult * sb > h or not math.isfinite(h):
+                s, h = sb, t_mult * sb
         value[n], stdd[n] = v, s
         init[n] = float(x0[j]) * scale
         ci[n] = [v - h, v + h] if math.isfinite(h) else [None, None]

@@ -29,8 +29,8 @@ import numpy as np
 from yoyo.tools.cli import main as yoyo
 
 #: The recovery test's yo-yo: three effect values changed from the defaults.
-CHANGED = {"plant.string_stiffness": 2600.0, "plant.twist_stiffness": 1.5e-4,
-           "plant.coulomb_friction": 3e-5}
+CHANGED = {"plant.string_stiffness": 2600.0, "plant.coulomb_friction": 3e-5,
+           "plant.mass_offset": 3e-4}
 #: Recording of the recovery test: duration after the release and hold [s].
 DURATION, HOLD = 4.0, 0.3
 
