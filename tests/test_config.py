@@ -101,3 +101,16 @@ def test_frozen():
     cfg = load_config()
     with pytest.raises(AttributeError):
         cfg.yoyo.m = 1.0
+
+
+def test_every_shipped_config_loads_and_the_uncalibrated_one_is_the_papers_set_up():
+    """The YAML files the README names (`--config yoyo/configs/NAME.yaml`) are valid configs; the
+    uncalibrated robot believes model.params and keeps the integral gain tuned for that."""
+    folder = default_config_path().parent
+    names = sorted(p.name for p in folder.glob("*.yaml"))
+    assert {"table2.yaml", "paper.yaml", "uncalibrated.yaml"} <= set(names)
+    for name in names:
+        load_config(folder / name)
+    un = load_config(folder / "uncalibrated.yaml")
+    assert un.observer.calibration == "none" and un.control.ki == 60.0
+    assert load_config().observer.calibration == "drop"
