@@ -724,12 +724,19 @@ def _residuals(problem: Problem, sc: _Scaled, sigma: list[float], z) -> np.ndarr
                                                                             sigma)])
 
 
-def _jacobian(fun, z, step=COV_STEP) -> np.ndarray:
+def _jacobian(fun, z, step=COV_STEP, lo=None) -> np.ndarray:
+    """Central differences; one-sided (forward) for a parameter within a step of its lower
+    bound ``lo`` (e.g. l_w or e fitted to 0: below it the model is not defined)."""
     cols = []
+    f0 = None
     for i in range(z.size):
         h = step * max(1.0, abs(z[i]))
         zp, zm = z.copy(), z.copy()
         zp[i] += h
+        if lo is not None and z[i] - h < lo[i]:
+            f0 = fun(z) if f0 is None else f0
+            cols.append((fun(zp) - f0) / h)
+            continue
         zm[i] -= h
         cols.append((fun(zp) - fun(zm)) / (2.0 * h))
     return np.column_stack(cols)
@@ -913,7 +920,7 @@ def _noise_update(problem, sc, sigma, z, loss):
     def fun(q):
         return _residuals(problem, sc, sigma, q)
     r = fun(z)
-    J = _jacobian(fun, z)
+    J = _jacobian(fun, z, lo=sc.lo)
     if loss == "linear":
         w = np.ones(r.size)
     else:

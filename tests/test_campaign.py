@@ -34,14 +34,15 @@ METRICS = [c for c, _, _ in METRIC_COLUMNS]
 
 # 5 s: five bottoms, so two θ̇ errors after the 3rd; a 5 N detector threshold detects no
 # bottom at all (the pulses are ~1 N), so that half of the scenarios are lost at 3 s
-# (run.max_blind: the robot accepted no bottom for that long)
+# (run.max_blind: the robot accepted no bottom for that long). No self-calibration: the campaign
+# machinery is under test, and the drop would add ~3 s of wall time to each scenario
 SPEC = """\
 name: tiny
 duration: 5
 seed: 11
 seeds: 1
 samples: 3
-base: {run.max_blind: 3.0}
+base: {run.max_blind: 3.0, observer.calibration: none}
 factors:
   model.params.J: {relative: 0.3}
   sensor.noise: {loguniform: [0.002, 0.02]}
@@ -183,8 +184,7 @@ def test_scenario_ids_are_stable(tmp_path):
     assert not set(_ids(SPEC.replace("seed: 11", "seed: 12"), tmp_path, "c.yaml")) & set(ids)
     assert not set(_ids(SPEC.replace("duration: 5", "duration: 5.5"), tmp_path, "d.yaml")) & set(ids)
     # a base override that sets a key to its default changes no config, so no id
-    assert _ids(SPEC.replace("base: {run.max_blind: 3.0}", "base: {run.max_blind: 3.0, sensor.rate: 1000.0}"),
-                tmp_path, "e.yaml") == ids
+    assert _ids(SPEC.replace("none}", "none, sensor.rate: 1000.0}"), tmp_path, "e.yaml") == ids
     # another process, another hash seed: the same ids
     code = (f"from yoyo.tools.campaign.spec import load_spec, plan, base_config\n"
             f"s = load_spec({str(tmp_path / 'a.yaml')!r})\n"

@@ -30,13 +30,14 @@ from yoyo.tools.cli import main
 
 METRICS = [c for c, _, _ in METRIC_COLUMNS]
 
-# four 4 s scenarios, two of them blind (5 N threshold: lost at 3 s by run.max_blind), two seeds
+# four 4 s scenarios, two of them blind (5 N threshold: lost at 3 s by run.max_blind), two seeds;
+# no self-calibration (the engines are under test; the drop would add ~3 s to each scenario)
 SPEC = """\
 name: engines
 duration: 4
 seed: 3
 seeds: 2
-base: {run.max_blind: 3.0}
+base: {run.max_blind: 3.0, observer.calibration: none}
 factors:
   model.params.J: {values: [5.4e-5, 6.6e-5]}
   detector.threshold: {values: [0.1, 5.0]}

@@ -21,12 +21,14 @@ from procs import session_pids
 
 from yoyo.tools.cli import main
 
-# ten 6 s scenarios (about 0.7 s of wall time each): long enough to kill the run in the middle
+# ten 6 s scenarios (about 0.7 s of wall time each, without the drop self-calibration): long
+# enough to kill the run in the middle
 SPEC = """\
 name: resume
 duration: 6
 seed: 5
 seeds: 10
+base: {observer.calibration: none}
 """
 
 #: Bound on every wait in this test [s] (start-up ~3 s, the whole campaign ~10 s on 2 cores).
