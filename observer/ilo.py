@@ -362,16 +362,24 @@ class ImpulsiveLuenbergerObserver:
                 # one the gain is placed for), so the spin rate is corrected too — unless the
                 # corrected rate disagrees with the pulse peak's (the model drifted too far over
                 # the gap for the linearisation)
-                z = self._gain_correction(upd, zb, innov, Phi)
-                if upd.status == "corrected" and (peak_speed is None or
-                                                  abs(abs(z[1]) / peak_speed - 1.0) <= SPEED_AGREE):
-                    return z
-                upd.gain, upd.eigenvalues = [], []
+                gain = self._gain(Phi)
+                if gain is not None:
+                    z = zb + gain[0] @ innov
+                    if peak_speed is None or abs(abs(z[1]) / peak_speed - 1.0) <= SPEED_AGREE:
+                        upd.gain, upd.eigenvalues = gain[0].tolist(), gain[1]
+                        return z
             upd.status = "resync"
             direction = self._direction_after(t_event, zb[1])
             return np.array([self.theta_bottom, direction * self.resync_speed(innov[0], zb[1], peak_tension)]
                             + list(zb[2:]))
-        return self._gain_correction(upd, zb, innov, self.Phi)
+        gain = self._gain(self.Phi)
+        if gain is None:
+            # Φ over a very short interval is nearly I and the pair is not (numerically)
+            # observable: such an event (a double pulse) carries no usable information
+            upd.status = "rejected"
+            return zb
+        upd.gain, upd.eigenvalues = gain[0].tolist(), gain[1]
+        return zb + gain[0] @ innov
 
     def _margin(self) -> float:
         """A quarter of the expected half cycle [s]: model bottoms closer than this to an event
@@ -408,21 +416,17 @@ class ImpulsiveLuenbergerObserver:
         except np.linalg.LinAlgError:
             return None
 
-    def _gain_correction(self, upd: ObserverUpdate, zb: np.ndarray, innov: np.ndarray,
-                         Phi: np.ndarray) -> np.ndarray:
-        """Eq. (10) with the gain placed for Φ (the reduced state's transition matrix)."""
+    def _gain(self, Phi: np.ndarray) -> tuple[np.ndarray, list] | None:
+        """The gain of Eq. (10) placed for Φ (the reduced state's transition matrix) and the
+        eigenvalues it gives, or None where the pair is not (numerically) observable."""
         Phi_b = Phi[np.ix_(self.block, self.block)]
         try:
             L = observer_gain(Phi_b, self.C, self.poles)
         except (ValueError, np.linalg.LinAlgError):
-            # Φ over a very short interval is nearly I and the pair is not (numerically)
-            # observable: such an event (a double pulse) carries no usable information
-            upd.status = "rejected"
-            return zb
-        upd.gain = L.tolist()
-        upd.eigenvalues = sorted(np.linalg.eigvals(Phi_b - L @ self.C @ Phi_b).tolist(),
-                                 key=lambda v: (abs(v), np.angle(v)))
-        return zb + L @ innov
+            return None
+        eig = sorted(np.linalg.eigvals(Phi_b - L @ self.C @ Phi_b).tolist(),
+                     key=lambda v: (abs(v), np.angle(v)))
+        return L, eig
 
     def _accept(self, upd: ObserverUpdate, z: np.ndarray) -> None:
         """Write the corrected reduced state z into the virtual yo-yo and restart Φ."""

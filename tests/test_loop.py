@@ -17,7 +17,7 @@ import pytest
 from yoyo.config import ConfigError, load_config
 from yoyo.observer.model import Phase
 from yoyo.tools.closed_loop import ClosedLoop, control_substeps
-from yoyo.tools.faults import MissedBottoms
+from yoyo.tools.faults import MissedBottoms, SpuriousPulses
 from yoyo.tools.hooks import Hook, StopRun
 from yoyo.twin.base import Plant, Reading
 
@@ -118,28 +118,15 @@ def test_observer_recovers_after_three_missed_bottoms():
     assert all(x["status"] == "corrected" for x in after[1:])
 
 
-class _PulsesAt(Hook):
-    """Raised-cosine bumps of ``size`` N, ``width`` s wide, starting at the given times (the
-    shape of ``faults.spurious_pulses``, at scripted times)."""
-
-    def __init__(self, starts, size=0.3, width=0.03):
-        self.starts, self.size, self.width = list(starts), size, width
-
-    def reading(self, loop, r: Reading) -> Reading:
-        add = sum(self.size * 0.5 * (1.0 - np.cos(2.0 * np.pi * (r.t - t0) / self.width))
-                  for t0 in self.starts if 0.0 <= r.t - t0 <= self.width)
-        return r._replace(force=r.force + add) if add else r
-
-
 def test_spurious_pulses_mid_cycle_are_rejected_not_resynced():
-    """Spurious pulses (0.3 N, 30 ms: faults.spurious_pulses' shape) halfway between two bottoms
+    """Spurious pulses (faults.spurious_size, faults.spurious_width: 0.3 N, 30 ms) halfway between two bottoms
     of a tracking observer are rejected; the observer keeps correcting every real bottom, within
     the nominal error of the full plant (max ~1-2 % after the 3rd bottom in 120 s runs)."""
     cfg = load_config()
     loop = ClosedLoop.from_config(cfg, "mujoco")
     probe = loop.run(6.0).to_json()["bottoms"]        # the same run (deterministic), to place them
     mids = [0.5 * (probe[k]["t"] + probe[k + 1]["t"]) for k in (3, 5)]
-    res = ClosedLoop.from_config(cfg, "mujoco").run(12.0, hooks=[_PulsesAt(mids)])
+    res = ClosedLoop.from_config(cfg, "mujoco").run(12.0, hooks=[SpuriousPulses(cfg, times=mids)])
     rejected = [r for r in res.records if r["status"] == "rejected"]
     assert len(rejected) == 2
     assert all(min(abs(r["t_event"] - m) for m in mids) < 0.05 for r in rejected)

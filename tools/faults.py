@@ -104,21 +104,30 @@ class MissedBottoms(Hook):
 
 class SpuriousPulses(Hook):
     """Pulse-shaped bumps (raised cosine, ``faults.spurious_width`` s wide, ``faults.spurious_size``
-    N high) arriving as a Poisson process at ``faults.spurious_pulses`` Hz."""
+    N high) arriving as a Poisson process at ``faults.spurious_pulses`` Hz.
 
-    def __init__(self, cfg: Config):
+    ``times``, if given, replaces the Poisson process: the pulses start at these times [s],
+    for tests and scripted scenarios.
+    """
+
+    def __init__(self, cfg: Config, times=None):
         f = cfg.faults
         self.rate, self.size, self.width = f.spurious_pulses, f.spurious_size, f.spurious_width
         self.rng = _rng(cfg, "spurious_pulses")
         self._next: float | None = None
+        self._scripted = sorted(times) if times is not None else None
         self.starts: list[float] = []
 
     def reading(self, loop, r: Reading) -> Reading:
-        if self._next is None:
-            self._next = r.t + self.rng.exponential(1.0 / self.rate)
-        while r.t >= self._next:
-            self.starts.append(self._next)
-            self._next += self.rng.exponential(1.0 / self.rate)
+        if self._scripted is not None:
+            while self._scripted and r.t >= self._scripted[0]:
+                self.starts.append(self._scripted.pop(0))
+        else:
+            if self._next is None:
+                self._next = r.t + self.rng.exponential(1.0 / self.rate)
+            while r.t >= self._next:
+                self.starts.append(self._next)
+                self._next += self.rng.exponential(1.0 / self.rate)
         add = 0.0
         for t0 in self.starts[-4:]:
             s = (r.t - t0) / self.width
