@@ -72,9 +72,29 @@ __all__ = ["ImpulsiveLuenbergerObserver", "ObserverUpdate", "observer_gain", "SP
 #: the θ innovation is small whatever the speed) trips it.
 SPEED_PLAUSIBLE = 0.5
 
-#: A correction over the last half cycle after missed bottoms is kept only if its |θ̇| is within
-#: this fraction of the pulse peak's closed-form speed (itself good to a few percent).
-SPEED_AGREE = 0.1
+#: The model's |θ̇| at a bottom after missed bottoms (or a re-synchronisation) is overruled only
+#: when the pulse peak's speed and the last bottom's both differ from it by more than this, on
+#: the same side (:meth:`ImpulsiveLuenbergerObserver.voted_speed`).
+SPEED_OUTVOTED = 0.08
+
+#: The model's drift per half cycle (how much the plant's |θ̇| outruns the model's over one half
+#: cycle, on average) is the running mean, with this weight, of the relative |θ̇| corrections
+#: at bottoms one half cycle apart, each clipped to ±DRIFT_CLIP; after a gap of n half cycles the
+#: model's |θ̇| is corrected by (n - 1) x the drift, the corrections the missed bottoms would
+#: have made on average.
+DRIFT_WEIGHT = 0.2
+DRIFT_CLIP = 0.02
+
+#: After a gap the model's speed is corrected from its timing with these (see
+#: ``ImpulsiveLuenbergerObserver._gap_speed_error``): the spread of a bottom's detected time
+#: on the full plant, ~0.1 rad of innovation at ~31 rad/s [s], and the spread of the model's
+#: own relative |θ̇| error after a gap of one or two missed bottoms [-] (both measured in the
+#: 30% missed-bottom runs).
+GAP_TIMING_NOISE = 0.003
+GAP_SPEED_PRIOR = 0.015
+
+#: The half cycle is the median of this many of the last single-half-cycle intervals.
+HALF_CYCLES_KEPT = 5
 
 #: How many pulses in a row, each a quarter turn or more from the bottom of a model that tracked
 #: the last one, are rejected as not bottoms before the next one re-synchronises the model.
@@ -116,6 +136,7 @@ class ObserverUpdate:
     theta_dot_after: float = math.nan
     interval: float = math.nan
     friction: float = math.nan          # the estimated spin friction e [N s/rad], if estimated
+    missed: int = 0                     # bottoms missed since the last accepted one (counted)
 
     def as_dict(self) -> dict:
         return {k: v for k, v in self.__dict__.items()}
@@ -130,6 +151,7 @@ class _Tick:
     A: np.ndarray
     t_piece: float
     t_edge: float
+    seg: int            # the accepted corrections before this tick: the flow is continuous within one
 
 
 class ImpulsiveLuenbergerObserver:
@@ -150,13 +172,14 @@ class ImpulsiveLuenbergerObserver:
         θ innovation beyond which an event is implausible [rad] (default ``observer.gate``).
     history : float
         Ticks kept for the late-detection replay and the missed-bottom correction, in units of
-        2000 ticks (1.0: 2 s at 1 kHz; it must reach back more than a half cycle).
+        2000 ticks (3.0: 6 s at 1 kHz; it must reach back over the bottoms missed in a row, to
+        count the model's own bottoms in the gap).
     hand : HandConfig, optional
         The robot's hand as the closed loop runs it (default ``cfg.hand``).
     """
 
     def __init__(self, cfg: Config, x0=None, t0: float = 0.0, expected_interval: float = 0.5,
-                 gate: float | None = None, history: float = 1.0, hand=None):
+                 gate: float | None = None, history: float = 3.0, hand=None):
         mcfg = replace(cfg.model, theta_s="held")
         # the model's hand runs the robot's own holding servo on the model's hand; the input u
         # given per tick is the controller's pull beyond holding (the robot knows both)
@@ -189,10 +212,14 @@ class ImpulsiveLuenbergerObserver:
         self.updates: list[ObserverUpdate] = []
         self._last_event_t: float | None = None
         self._last_direction = 0.0
-        self._half_cycle: float | None = None     # last interval between corrected bottoms [s]
+        # the last intervals between consecutive accepted bottoms with no bottom missed [s]
+        self._intervals: deque[float] = deque(maxlen=HALF_CYCLES_KEPT)
+        self._last_speed: float | None = None      # |θ̇| after the last accepted bottom [rad/s]
+        self._drift = 0.0       # mean relative |θ̇| correction at a bottom after one half cycle [-]
         self._tracking = False          # the last accepted bottom was corrected, not resynced
         self._t0 = t0
         self._doubted = 0               # far pulses rejected in a row since the last bottom
+        self._seg = 0                   # accepted corrections so far (the history's segments)
 
     # -- propagation (observer.propagator: compiled model, incremental Φ) -----------------------
 
@@ -219,7 +246,7 @@ class ImpulsiveLuenbergerObserver:
         """Record the current tick and hold input u from now on."""
         p = self.prop
         # Φ and A are replaced, never modified in place, by the propagator: references suffice
-        self.history.append(_Tick(p.t, p.x.copy(), u, p.Phi, p.A, p.t_piece, p.t_edge))
+        self.history.append(_Tick(p.t, p.x.copy(), u, p.Phi, p.A, p.t_piece, p.t_edge, self._seg))
         p.u = u
 
     def step(self, t_next: float, u: float) -> None:
@@ -236,20 +263,18 @@ class ImpulsiveLuenbergerObserver:
 
     def _rewind_to(self, t_event: float) -> list[_Tick]:
         """Restore the state at t_event from the history; return the ticks to replay after it."""
-        ticks = list(self.history)
-        i = len(ticks) - 1
-        while i > 0 and ticks[i].t > t_event:
-            i -= 1
-        tick = ticks[i]
+        h = self.history
+        later: list[_Tick] = []
+        while len(h) > 1 and h[-1].t > t_event:
+            later.append(h.pop())
+        later.reverse()
+        tick = h.pop()
         p = self.prop
         p.t, p.x[:], p.u = tick.t, tick.x, tick.u
         p.Phi, p.A = tick.Phi, tick.A
         p.t_piece, p.t_edge = tick.t_piece, tick.t_edge
         if t_event > p.t:
             p.advance(t_event)
-        later = ticks[i + 1:]
-        for _ in range(len(ticks) - i):
-            self.history.pop()
         return later
 
     def theta_at(self, t: float) -> tuple[float, float]:
@@ -260,7 +285,8 @@ class ImpulsiveLuenbergerObserver:
         prev = None
         for tick in reversed(ticks):
             if tick.t <= t:
-                nxt = prev if prev is not None else _Tick(self.t, self.x, 0.0, None, None, 0.0, 0.0)
+                nxt = prev if prev is not None else _Tick(self.t, self.x, 0.0, None, None, 0.0, 0.0,
+                                                          self._seg)
                 w = (t - tick.t) / (nxt.t - tick.t) if nxt.t > tick.t else 0.0
                 return (tick.x[0] + w * (nxt.x[0] - tick.x[0]), tick.x[4] + w * (nxt.x[4] - tick.x[4]))
             prev = tick
@@ -334,20 +360,21 @@ class ImpulsiveLuenbergerObserver:
         """The gated correction of the (θ, θ̇[, ρ]) block: Eq. (10), a re-synchronisation, or
         none (``upd.status`` says which)."""
         t_event = upd.t_event
+        expected = self._half_cycle or self.prop.partition * self.partitions
+        if self._last_event_t is not None and t_event - self._last_event_t < 0.5 * expected:
+            # less than half a half cycle after the last bottom: a double pulse, not a bottom
+            upd.status = "rejected"
+            return zb
         peak_speed = self.peak_speed(peak_tension)
         implausible = peak_speed is not None and abs(zb[1]) < SPEED_PLAUSIBLE * peak_speed
         far = abs(innov[0]) > self.gate
         half_cycles = self._half_cycles_since(t_event)
+        upd.missed = half_cycles - 1 if self._last_event_t is not None else 0
         if far or half_cycles > 1 or implausible:
             # a quarter turn off, bottoms missed since the last one (the linearisation over the
             # interval does not hold), or a model far too slow for the pulse it should make (it
             # sits near its bottom, where a small θ innovation says nothing): re-synchronise
-            # (unless it came too soon, or it is a lone pulse that a tracking model says is not
-            # a bottom)
-            expected = self.prop.partition * self.partitions
-            if self._last_event_t is not None and t_event - self._last_event_t < 0.5 * expected:
-                upd.status = "rejected"
-                return zb
+            # (unless it is a lone pulse that a tracking model says is not a bottom)
             if far and half_cycles == 1 and self._tracking and self._doubted < SPURIOUS_DOUBT:
                 # the last bottom was corrected and this pulse comes before the next one is due,
                 # a quarter turn or more away from where the model has its bottom: a pulse that
@@ -355,19 +382,17 @@ class ImpulsiveLuenbergerObserver:
                 self._doubted += 1
                 upd.status = "rejected"
                 return zb
-            Phi = self._last_half_cycle_phi(t_event) if half_cycles > 1 and not (far or implausible) else None
-            if Phi is not None:
+            if half_cycles > 1 and not (far or implausible):
                 # bottoms were missed but the model, which ran through them by itself, has its
-                # bottom within the gate: correct over the last half cycle alone (its Φ is the
-                # one the gain is placed for), so the spin rate is corrected too — unless the
-                # corrected rate disagrees with the pulse peak's (the model drifted too far over
-                # the gap for the linearisation)
-                gain = self._gain(Phi)
-                if gain is not None:
-                    z = zb + gain[0] @ innov
-                    if peak_speed is None or abs(abs(z[1]) / peak_speed - 1.0) <= SPEED_AGREE:
-                        upd.gain, upd.eigenvalues = gain[0].tolist(), gain[1]
-                        return z
+                # bottom within the gate: take the measured bottom angle, and the speed the
+                # vote of the model, the pulse peak and the last bottom gives. The spin rate is
+                # not corrected from the timing: a gain placed for the last half cycle, or for
+                # the whole gap, turns the detector's timing noise into spin-rate errors of
+                # 5-60% after a gap, where the model alone is within ~3%.
+                own = abs(zb[1]) * (1.0 + upd.missed * self._drift)
+                own *= 1.0 - self._gap_speed_error(innov[0] / zb[1], half_cycles, own)
+                speed = math.copysign(self.voted_speed(own, peak_tension), zb[1])
+                return np.array([zb[0] + innov[0], speed] + list(zb[2:]))
             upd.status = "resync"
             direction = self._direction_after(t_event, zb[1])
             return np.array([self.theta_bottom, direction * self.resync_speed(innov[0], zb[1], peak_tension)]
@@ -381,6 +406,51 @@ class ImpulsiveLuenbergerObserver:
         upd.gain, upd.eigenvalues = gain[0].tolist(), gain[1]
         return zb + gain[0] @ innov
 
+    def _gap_speed_error(self, late: float, n: int, speed: float) -> float:
+        """The model's relative |θ̇| error [-] after a gap of n half cycles in which its bottom
+        came ``late`` s after the real one (negative: early), if the error was the same over
+        the whole gap: late / (n S), S = dT/d ln|θ̇| the model's own sensitivity of its half
+        cycle to its speed (:meth:`half_cycle_sensitivity`), shrunk by the Kalman weight
+        (n S σ_e)² / ((n S σ_e)² + σ_τ²) against the timing noise σ_τ = :data:`GAP_TIMING_NOISE`
+        and the prior σ_e = :data:`GAP_SPEED_PRIOR`. A faster yo-yo climbs higher: late means
+        too fast."""
+        S = self.half_cycle_sensitivity(speed)
+        if not S or S <= 0.0:
+            return 0.0
+        a = (n * S * GAP_SPEED_PRIOR) ** 2
+        return late / (n * S) * a / (a + GAP_TIMING_NOISE ** 2)
+
+    def half_cycle_sensitivity(self, speed: float, rel: float = 0.01) -> float | None:
+        """dT/d ln|θ̇| [s]: how much longer the virtual yo-yo's half cycle (bottom to bottom,
+        the hand held, no pull) gets per unit relative increase of its |θ̇| at the bottom, by a
+        forward difference of two free half cycles of the compiled model from the current
+        state (None if either does not reach its next bottom within 3 s)."""
+        times = []
+        for v in (speed, speed * (1.0 + rel)):
+            x = np.array(self.x, dtype=float)
+            direction = 1.0 if x[4] >= 0.0 else -1.0
+            x[0] = self.theta_bottom + direction * 1e-6
+            x[4] = direction * v
+            x[5] = 0.0
+            t_b = None
+            for ev in self.prop.fast.advance(x, 0.0, 3.0, 0.0):
+                if ev.kind == "bottom":
+                    t_b = ev.t
+                    break
+                if ev.kind == "stop":
+                    break
+            if t_b is None:
+                return None
+            times.append(t_b)
+        return (times[1] - times[0]) / rel
+
+    @property
+    def _half_cycle(self) -> float | None:
+        """The half cycle [s]: the median of the last :data:`HALF_CYCLES_KEPT` intervals between
+        consecutive accepted bottoms (None before one was measured). A median, so that one odd
+        interval (a spurious pulse taken for a bottom) does not set the count of the next gap."""
+        return float(np.median(self._intervals)) if self._intervals else None
+
     def _margin(self) -> float:
         """A quarter of the expected half cycle [s]: model bottoms closer than this to an event
         belong to that event."""
@@ -388,33 +458,26 @@ class ImpulsiveLuenbergerObserver:
 
     def _model_bottoms(self, t_from: float, t_to: float) -> list[float]:
         """Times [s] in (t_from, t_to) at which the virtual yo-yo passed its own bottom, from the
-        tick history (oldest first; the history reaches back ~2 s)."""
+        tick history (oldest first; the history reaches back ``history`` x 2 s).
+
+        Only the model's own flow counts: two ticks with a correction between them (a jump of
+        the state, e.g. a re-synchronisation from a quarter turn off onto the bottom) are not a
+        crossing."""
         tb = self.theta_bottom
         out = []
-        prev = None
-        for k in self.history:
-            if prev is not None and t_from < k.t < t_to:
-                a, b = prev.x[0] - tb, k.x[0] - tb
+        nxt = None
+        for k in reversed(self.history):
+            if nxt is not None and nxt.seg == k.seg and nxt.t < t_to:
+                a, b = k.x[0] - tb, nxt.x[0] - tb
                 if a * b < 0.0 or (b == 0.0 and a != 0.0):
-                    out.append(prev.t + (k.t - prev.t) * a / (a - b))
-            prev = k
+                    tc = k.t + (nxt.t - k.t) * a / (a - b)
+                    if t_from < tc < t_to:
+                        out.append(tc)
+            if k.t <= t_from:
+                break
+            nxt = k
+        out.reverse()
         return out
-
-    def _last_half_cycle_phi(self, t_event: float) -> np.ndarray | None:
-        """Φ from the virtual yo-yo's own last bottom before t_event to t_event,
-        Φ(t_event) Φ(t_m)⁻¹ from the tick history (None if the history holds no such bottom or
-        Φ(t_m) is singular)."""
-        own = self._model_bottoms(-math.inf, t_event - self._margin())
-        if not own:
-            return None
-        t_m = own[-1]
-        tick = next((k for k in reversed(self.history) if k.t <= t_m), None)
-        if tick is None or tick is self.history[0]:
-            return None
-        try:
-            return self.Phi @ np.linalg.inv(tick.Phi)
-        except np.linalg.LinAlgError:
-            return None
 
     def _gain(self, Phi: np.ndarray) -> tuple[np.ndarray, list] | None:
         """The gain of Eq. (10) placed for Φ (the reduced state's transition matrix) and the
@@ -437,17 +500,19 @@ class ImpulsiveLuenbergerObserver:
             upd.friction = self.prop.fast.friction
         # the corrected state may sit on the other side of a phase boundary: fine, the phase is
         # a function of θ alone
-        if self._last_event_t is not None and upd.status == "corrected":
-            # the interval may span missed bottoms: count them with the last half cycle (or,
-            # before one was measured, with the virtual yo-yo's own)
-            hc = self._half_cycle or self._model_half_cycle(upd.t_event)
-            n = max(1, round(upd.interval / hc)) if hc else 1
-            self._half_cycle = upd.interval / n
+        if self._last_event_t is not None and upd.status == "corrected" and upd.missed == 0:
+            # an interval of one half cycle (none missed, by the count of _half_cycles_since)
+            self._intervals.append(upd.interval)
+            if abs(upd.theta_dot_before) > 0.0:
+                c = min(max(abs(float(self.x[4])) / abs(upd.theta_dot_before) - 1.0, -DRIFT_CLIP), DRIFT_CLIP)
+                self._drift += DRIFT_WEIGHT * (c - self._drift)
             self.prop.partition = max(self._half_cycle, 0.05) / self.partitions
         self._last_event_t = upd.t_event
+        self._last_speed = abs(float(self.x[4]))
         self._last_direction = math.copysign(1.0, self.x[4])
         self._tracking = upd.status == "corrected"
         self._doubted = 0
+        self._seg += 1
         self.prop.restart()
 
     def _direction_after(self, t_event: float, theta_dot: float) -> float:
@@ -462,37 +527,56 @@ class ImpulsiveLuenbergerObserver:
         return self._last_direction * (-1.0) ** self._half_cycles_since(t_event)
 
     def _half_cycles_since(self, t_event: float) -> int:
-        """Half cycles since the last accepted bottom (or the start), by the last interval
-        between corrected bottoms; before one was measured, by the virtual yo-yo's own bottoms
-        in between (at least 2 if it passed one, else 1)."""
-        if self._half_cycle is None or self._last_event_t is None:
-            ref = self._t0 if self._last_event_t is None else self._last_event_t
-            m = self._margin()
-            return 1 + len(self._model_bottoms(ref + m, t_event - m))
-        return max(1, round((t_event - self._last_event_t) / self._half_cycle))
+        """Half cycles since the last accepted bottom (or the start): the time since it over the
+        last interval between corrected bottoms, or, before one was measured, over the virtual
+        yo-yo's own last half cycle; failing both, by the virtual yo-yo's own bottoms in between
+        (at least 2 if it passed one, else 1).
+
+        The ratio is robust to a model that drifted (its half cycle ±20% still rounds right
+        over two half cycles), where counting the model's own bottoms is not: a model 20% too
+        slow climbs less and passes two bottoms while the yo-yo passes one."""
+        if self._last_event_t is not None:
+            hc = self._half_cycle or self._model_half_cycle(t_event)
+            if hc:
+                return max(1, round((t_event - self._last_event_t) / hc))
+        ref = self._t0 if self._last_event_t is None else self._last_event_t
+        m = self._margin()
+        return 1 + len(self._model_bottoms(ref + m, t_event - m))
 
     def _model_half_cycle(self, t_event: float) -> float | None:
-        """The virtual yo-yo's own last half cycle before t_event [s] (None without two bottoms
-        in the history)."""
-        own = self._model_bottoms(-math.inf, t_event - self._margin())
+        """The virtual yo-yo's own last half cycle before t_event [s], from its bottoms since the
+        last accepted event (None without two of them: no bottom was missed)."""
+        t_from = -math.inf if self._last_event_t is None else self._last_event_t
+        own = self._model_bottoms(t_from, t_event - self._margin())
         return own[-1] - own[-2] if len(own) >= 2 else None
 
     def resync_speed(self, innovation: float, theta_dot: float, peak_tension: float | None) -> float:
-        """|θ̇| [rad/s] to re-synchronise with.
+        """|θ̇| [rad/s] to re-synchronise with: :meth:`voted_speed` of the model's own speed
+        when it is within half a turn of its bottom (|innovation| <= π: in or next to its own
+        transition); further off (e.g. after missed bottoms, when it may be near an apex with
+        |θ̇| ~ 0) the model's energy stands for it (:meth:`bottom_speed`)."""
+        own = theta_dot if abs(innovation) <= math.pi else self.bottom_speed()
+        return self.voted_speed(own, peak_tension)
 
-        Within half a turn of its bottom (|innovation| <= π) the model is in or next to its own
-        transition and its |θ̇| is kept, unless it is below :data:`SPEED_PLAUSIBLE` of what the
-        pulse peak says: it is the speed that reproduces the bottom timing with the parameters
-        the model believes, right or wrong. Further off (e.g. after missed
-        bottoms) the model's speed says nothing about the bottom: the pulse peak gives it by the
-        closed form T = m (g + r θ̇²) of the mid-transition tension, or, without a usable peak,
-        the model's energy does (:meth:`bottom_speed`).
-        """
-        peak_speed = self.peak_speed(peak_tension)
-        near = abs(innovation) <= math.pi
-        if near and (peak_speed is None or abs(theta_dot) >= SPEED_PLAUSIBLE * peak_speed):
-            return abs(float(theta_dot))
-        return peak_speed if peak_speed is not None else self.bottom_speed()
+    def voted_speed(self, theta_dot: float, peak_tension: float | None) -> float:
+        """|θ̇| [rad/s] at a bottom the observer does not correct from its timing: the model's
+        own |θ̇|, unless both the pulse peak's closed-form speed (:meth:`peak_speed`) and |θ̇|
+        after the last accepted bottom are more than :data:`SPEED_OUTVOTED` away from it on the
+        same side; then the median of the three (the one of those two nearer the model).
+
+        Each opinion fails alone, and differently: the model drifts over a gap (within ~3%
+        after three missed bottoms, far off once it has lost the phase), the peak is good to
+        ~5% but a string snapping taut or the hand's own lift makes it 10-60% off, and the last
+        speed lags the real one by the change over the gap (±2% per half cycle in the steady
+        trick, ~7% in the first bottoms' decay to E_d)."""
+        v = abs(float(theta_dot))
+        peak, last = self.peak_speed(peak_tension), self._last_speed
+        if peak is None or not last:
+            return v
+        a, b = peak / v - 1.0, last / v - 1.0
+        if a * b > 0.0 and min(abs(a), abs(b)) > SPEED_OUTVOTED:
+            return sorted((v, peak, last))[1]
+        return v
 
     def peak_speed(self, peak_tension: float | None) -> float | None:
         """|θ̇| [rad/s] from a pulse peak by T = m (g + r θ̇²) (None without a usable peak)."""
