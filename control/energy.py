@@ -277,7 +277,7 @@ class EnergyController:
         if self.E_d is None:
             self.E_d = c.E_d_ratio * E
         V = 0.5 * (E - self.E_d) ** 2
-        xi = (self.E_d - E) / self.E_d if self._deficit else V
+        xi = min((self.E_d - E) / self.E_d, c.deficit_limit) if self._deficit else V
         dxi = xi - c.xi_target
         self._sum_dxi += dxi
         deriv = 0.0

@@ -28,25 +28,33 @@ What the paper leaves open, decided here:
 - **Model early or late.** θ is continuous through the phases, so the innovation
   θ_b + π/2 − θ̂(t_k) is meaningful on either side of the model's own bottom (negative when the
   model is late, positive when early); nothing else is needed while |innovation| < ``gate``.
-- **Gating / re-synchronisation.** If |θ innovation| > ``observer.gate`` (default π/2: the
-  model is more than a quarter turn off, outside the transition) the event is either *rejected*
-  as spurious (when it comes less than half an expected interval after the last accepted one)
-  or the phase machine is *re-synchronised*: θ̂ = θ_b + π/2 with the model's own speed when it is
-  within half a turn of its bottom, else the speed the pulse peak gives
-  (:meth:`ImpulsiveLuenbergerObserver.resync_speed`), and
-  the sign the alternation of bottoms predicts (counting the half cycles since the last accepted
-  bottom, so that missed bottoms do not flip it); Φ restarts.
+- **Gating / re-synchronisation.** A pulse less than half a half cycle after the last accepted
+  bottom is a double pulse (a string snapping taut after a slack) and is rejected. If
+  |θ innovation| > ``observer.gate`` (default π/2: the model is more than a quarter turn off,
+  outside the transition) the phase machine is *re-synchronised*: θ̂ = θ_b + π/2, with the speed
+  of :meth:`ImpulsiveLuenbergerObserver.resync_speed`, and the sign the alternation of bottoms
+  predicts (counting the half cycles since the last accepted bottom, so that missed bottoms do
+  not flip it); Φ restarts.
 - **A lone far pulse.** When the last bottom was corrected (the model tracks) and a pulse comes
   a quarter turn or more from the model's bottom before the next bottom is due, it is rejected
   as not a bottom (a knock on the string), up to :data:`SPURIOUS_DOUBT` in a row; the next one
   re-synchronises.
-- **Missed event.** The model runs on through its own bottom; the next event comes about two
-  (or more) half cycles after the last one, counted with the last measured interval (before one
-  was measured, with the model's own bottoms in the tick history). Φ over the whole interval is
-  not used (the linearisation does not hold over several half cycles): if the model still has
-  its bottom within the gate, the event is corrected with Φ from the model's own last bottom,
-  Φ(t_k) Φ(t_m)⁻¹, and the result kept if its |θ̇| agrees with the pulse peak's within
-  :data:`SPEED_AGREE`; otherwise the observer re-synchronises.
+- **Missed bottoms.** The model runs on through its own bottoms. The half cycles since the last
+  accepted bottom are the time since it over the half cycle (the median of the last
+  :data:`HALF_CYCLES_KEPT` single intervals; before one was measured, the model's own), which
+  gives the count of missed bottoms and the parity of the spin's direction (the force does not
+  show the direction). Φ over several half cycles is not used: through the phase switches of
+  two or more bottoms it swings too much from event to event for a gain. Instead the event sets
+  θ̂ to the measured angle and corrects the model's |θ̇| twice: by the corrections the missed
+  bottoms would have made on average (the drift, :data:`DRIFT_WEIGHT`), and from the timing,
+  through the model's own sensitivity of its half cycle to its speed
+  (:meth:`ImpulsiveLuenbergerObserver.half_cycle_sensitivity`, a Kalman weight against the
+  detector's timing noise). A model that has lost the trick is then caught by
+  :meth:`ImpulsiveLuenbergerObserver.voted_speed` (the pulse peak and the last bottom's speed
+  both far from it).
+
+  On the full plant, 30% of bottoms missed, this keeps |θ̇ error| after the 10th bottom within
+  2.7% on seeds 0-7 (``README.md``, "Robustness of the blind trick").
 """
 
 from __future__ import annotations
@@ -92,6 +100,10 @@ DRIFT_CLIP = 0.02
 #: 30% missed-bottom runs).
 GAP_TIMING_NOISE = 0.003
 GAP_SPEED_PRIOR = 0.015
+
+#: At a re-synchronisation the pulse peak's speed is believed if it is within this fraction of
+#: the speed at the last accepted bottom (:meth:`ImpulsiveLuenbergerObserver.resync_speed`).
+PEAK_TRUST = 0.3
 
 #: The half cycle is the median of this many of the last single-half-cycle intervals.
 HALF_CYCLES_KEPT = 5
@@ -172,8 +184,8 @@ class ImpulsiveLuenbergerObserver:
         θ innovation beyond which an event is implausible [rad] (default ``observer.gate``).
     history : float
         Ticks kept for the late-detection replay and the missed-bottom correction, in units of
-        2000 ticks (3.0: 6 s at 1 kHz; it must reach back over the bottoms missed in a row, to
-        count the model's own bottoms in the gap).
+        2000 ticks (3.0: 6 s at 1 kHz; it must reach back over the bottoms missed in a row: the
+        model's own bottoms in the gap give its half cycle before one was measured).
     hand : HandConfig, optional
         The robot's hand as the closed loop runs it (default ``cfg.hand``).
     """
@@ -384,11 +396,11 @@ class ImpulsiveLuenbergerObserver:
                 return zb
             if half_cycles > 1 and not (far or implausible):
                 # bottoms were missed but the model, which ran through them by itself, has its
-                # bottom within the gate: take the measured bottom angle, and the speed the
-                # vote of the model, the pulse peak and the last bottom gives. The spin rate is
-                # not corrected from the timing: a gain placed for the last half cycle, or for
-                # the whole gap, turns the detector's timing noise into spin-rate errors of
-                # 5-60% after a gap, where the model alone is within ~3%.
+                # bottom within the gate: take the measured bottom angle; the model's speed,
+                # with the drift the missed corrections would have removed and the speed error
+                # its timing shows; and let the pulse peak and the last bottom outvote it. (A
+                # gain placed with Φ over the last half cycle or over the whole gap gave errors
+                # of 5-60% after a gap, where the model alone is within ~3%.)
                 own = abs(zb[1]) * (1.0 + upd.missed * self._drift)
                 own *= 1.0 - self._gap_speed_error(innov[0] / zb[1], half_cycles, own)
                 speed = math.copysign(self.voted_speed(own, peak_tension), zb[1])
@@ -504,9 +516,10 @@ class ImpulsiveLuenbergerObserver:
             # an interval of one half cycle (none missed, by the count of _half_cycles_since)
             self._intervals.append(upd.interval)
             if abs(upd.theta_dot_before) > 0.0:
-                c = min(max(abs(float(self.x[4])) / abs(upd.theta_dot_before) - 1.0, -DRIFT_CLIP), DRIFT_CLIP)
-                self._drift += DRIFT_WEIGHT * (c - self._drift)
-            self.prop.partition = max(self._half_cycle, 0.05) / self.partitions
+                c = abs(float(self.x[4])) / abs(upd.theta_dot_before) - 1.0
+                self._drift += DRIFT_WEIGHT * (min(max(c, -DRIFT_CLIP), DRIFT_CLIP) - self._drift)
+            # Eq. (21)'s pieces: the last interval over n (the paper's Δt_{k-1}/n)
+            self.prop.partition = max(upd.interval, 0.05) / self.partitions
         self._last_event_t = upd.t_event
         self._last_speed = abs(float(self.x[4]))
         self._last_direction = math.copysign(1.0, self.x[4])
@@ -551,12 +564,20 @@ class ImpulsiveLuenbergerObserver:
         return own[-1] - own[-2] if len(own) >= 2 else None
 
     def resync_speed(self, innovation: float, theta_dot: float, peak_tension: float | None) -> float:
-        """|θ̇| [rad/s] to re-synchronise with: :meth:`voted_speed` of the model's own speed
-        when it is within half a turn of its bottom (|innovation| <= π: in or next to its own
-        transition); further off (e.g. after missed bottoms, when it may be near an apex with
-        |θ̇| ~ 0) the model's energy stands for it (:meth:`bottom_speed`)."""
-        own = theta_dot if abs(innovation) <= math.pi else self.bottom_speed()
-        return self.voted_speed(own, peak_tension)
+        """|θ̇| [rad/s] to re-synchronise with: the pulse peak's closed-form speed
+        (:meth:`peak_speed`) if it is within :data:`PEAK_TRUST` of the speed at the last
+        accepted bottom (the spin cannot change more than that over a few half cycles; a peak
+        further off is a string snapping taut or the hand's own lift); else the model's own,
+        its |θ̇| within half a turn of its bottom (|innovation| <= π), further off (when it may
+        be near an apex with |θ̇| ~ 0) the speed its energy gives (:meth:`bottom_speed`).
+
+        A model a quarter turn or more off has lost the phase, and after several missed bottoms
+        its speed, like the last bottom's, is stale (four missed bottoms in a row: the model
+        at 19 rad/s, the last bottom's 31, the yo-yo's 26.5, the peak's 27.0)."""
+        peak, last = self.peak_speed(peak_tension), self._last_speed
+        if peak is not None and (not last or abs(peak / last - 1.0) <= PEAK_TRUST):
+            return peak
+        return abs(float(theta_dot)) if abs(innovation) <= math.pi else self.bottom_speed()
 
     def voted_speed(self, theta_dot: float, peak_tension: float | None) -> float:
         """|θ̇| [rad/s] at a bottom the observer does not correct from its timing: the model's

@@ -95,8 +95,9 @@ def test_observer_recovers_after_three_missed_bottoms():
     """The 7th-9th bottoms never reach the sensor (a fault hook on what the robot reads): the next
     real pulse comes ~4 half cycles after the last accepted one. The model ran through the missed
     bottoms by itself and (calibrated) still has its bottom within the gate, so the observer
-    corrects over the last half cycle alone (not a resync that keeps the model's speed), and its
-    errors are back within the nominal few percent."""
+    counts the gap, takes the measured angle and corrects the model's speed from the drift and
+    the timing (a corrected event, not a resync), and its errors are back within the nominal few
+    percent."""
     cfg = load_config()
     loop = ClosedLoop.from_config(cfg, "mujoco")
     miss = MissedBottoms(cfg, pattern=lambda k: k in (6, 7, 8))
@@ -116,6 +117,21 @@ def test_observer_recovers_after_three_missed_bottoms():
     errs = np.abs([x["theta_dot_error"] for x in after[3:] if x.get("theta_dot_error") is not None])
     assert errs.size >= 5 and errs.max() < 0.035
     assert all(x["status"] == "corrected" for x in after[1:])
+
+
+@pytest.mark.slow
+def test_blind_trick_survives_30_percent_missed_bottoms():
+    """Issue 11's acceptance for missed bottoms, as `yoyo run --duration 120 --set
+    faults.missed_bottoms=0.3` runs it (default config, seed 0, full plant): status ok and
+    |θ̇ error| < 3% at every bottom after the 10th, the issue's threshold for faults. One run
+    ~60 s; seeds 1-7 are in the README's robustness section."""
+    cfg = load_config(overrides=["faults.missed_bottoms=0.3"])
+    res = ClosedLoop.from_config(cfg, "mujoco").run(120.0).to_json()
+    assert res["status"] == "ok", res["reason"]
+    b = res["bottoms"]
+    assert res["true_bottoms"] - len(b) > 0.2 * res["true_bottoms"]      # ~30% were missed
+    errs = np.abs([x["theta_dot_error"] for x in b[10:] if x.get("theta_dot_error") is not None])
+    assert errs.size >= 60 and errs.max() < 0.03
 
 
 def test_spurious_pulses_mid_cycle_are_rejected_not_resynced():

@@ -414,6 +414,10 @@ class ControlConfig:
     xi: str = _check(_choice("V", "deficit"), "deficit",
                      "xi_k of Eq. (25): V = (E - E_d)^2 / 2 [J^2] (the paper), or the signed "
                      "relative deficit (E_d - E) / E_d [-]")
+    deficit_limit: float = _check(_range(0.0, 10.0, lo_open=True), 0.1,
+                                  "xi=deficit: the deficit is clipped at this before the PI "
+                                  "(after missed bottoms a large deficit winds alpha up and pumps "
+                                  "the yo-yo faster than the observer follows) [-]")
     E_d_ratio: float = _check(_range(0.0, 2.0, lo_open=True), 0.65,
                               "with control.E_d null: E_d = this x the energy at the first bottom")
 
