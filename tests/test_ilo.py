@@ -117,7 +117,7 @@ def test_half_cycle_sensitivity_matches_an_independent_integration():
 
     cfg = load_config(overrides=["model.theta_s=held", "hand.mode=force"])
     obs = ImpulsiveLuenbergerObserver(cfg, expected_interval=0.95)
-    t = _run_to_own_bottom(obs, 0.0)
+    _run_to_own_bottom(obs, 0.0)
     speed = abs(obs.theta_dot)
     S = obs.half_cycle_sensitivity(speed)
 
