@@ -68,7 +68,7 @@
         <site name="string_top" class="string"/>
         <body name="twist">
           <inertial pos="0 0 0" mass="1e-8" diaginertia="1e-12 1e-12 1e-12"/>
-          <joint name="twist" type="hinge" axis="0 0 1" stiffness="1e-4" damping="1e-6"/>
+          <joint name="twist" type="hinge" axis="0 0 1" stiffness="2e-4" damping="2e-5"/>
           <body name="length">
             <inertial pos="0 0 0" mass="1e-8" diaginertia="1e-12 1e-12 1e-12"/>
             <joint name="length" type="slide" axis="0 0 -1"/>
@@ -81,7 +81,7 @@
                  perpendicular to the string (always perpendicular to the twist axis) -->
             <body name="gimbal">
             <inertial pos="0 0 0" mass="1e-8" diaginertia="1e-12 1e-12 1e-12"/>
-            <joint name="tilt" type="hinge" axis="1 0 0" stiffness="0.005" damping="1e-5"/>
+            <joint name="tilt" type="hinge" axis="1 0 0" stiffness="0.005" damping="1e-4"/>
             <body name="pivot">
               <inertial pos="0 0 0" mass="1e-8" diaginertia="1e-12 1e-12 1e-12"/>
               <joint name="pivot" type="hinge" axis="0 1 0"/>

@@ -402,7 +402,8 @@ class ImpulsiveLuenbergerObserver:
                 # gain placed with Φ over the last half cycle or over the whole gap gave errors
                 # of 5-60% after a gap, where the model alone is within ~3%.)
                 own = abs(zb[1]) * (1.0 + upd.missed * self._drift)
-                own *= 1.0 - self._gap_speed_error(innov[0] / zb[1], half_cycles, own)
+                if zb[1] != 0.0:
+                    own *= 1.0 - self._gap_speed_error(innov[0] / zb[1], half_cycles, own)
                 speed = math.copysign(self.voted_speed(own, peak_tension), zb[1])
                 return np.array([zb[0] + innov[0], speed] + list(zb[2:]))
             upd.status = "resync"
