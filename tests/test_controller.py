@@ -288,6 +288,27 @@ def test_deficit_pi_antiwindup_at_alpha_one():
     assert c.alpha == pytest.approx(1.0 + 100.0 * 0.01, rel=1e-6)
 
 
+def test_deficit_is_clipped_at_the_limit_before_the_pi():
+    """control.deficit_limit: a deficit above it acts on α as the limit itself (the PI's
+    proportional and integral terms both see the clipped value); below it, and for any excess
+    (a negative deficit), the law is unchanged."""
+    def alpha_after(thd, limit):
+        c = EnergyController(ControlConfig(E_d=0.04, alpha0=100.0, kp=300.0, ki=100.0, kd=0.0,
+                                           deficit_limit=limit), P)
+        out = c.on_bottom(0.5, thd)
+        return c.alpha, out["xi"]
+
+    def speed(deficit):                                  # θ̇ with E = (1 - deficit) E_d
+        return math.sqrt(2 * 0.04 * (1.0 - deficit) / P.J)
+
+    a, xi = alpha_after(speed(0.3), 0.1)
+    assert xi == pytest.approx(0.1)
+    assert a == pytest.approx(100.0 + (300.0 + 100.0) * 0.1)
+    assert alpha_after(speed(0.3), 10.0)[0] == pytest.approx(100.0 + 400.0 * 0.3)
+    for deficit in (0.05, -0.2):                         # under the limit, and above the target
+        assert alpha_after(speed(deficit), 0.1)[0] == pytest.approx(alpha_after(speed(deficit), 10.0)[0])
+
+
 def test_shaped_energy_gate_fades_out_once_E_reaches_E_d():
     """The paper's condition (push only while E < E_d), with the shaped law's smooth fade:
     E_d = 0.02 J is reached at θ̇ = sqrt(2 E_d / J) = 25.8 rad/s."""
