@@ -402,12 +402,11 @@ class ImpulsiveLuenbergerObserver:
                 # gain placed with Φ over the last half cycle or over the whole gap gave errors
                 # of 5-60% after a gap, where the model alone is within ~3%.)
                 own = abs(zb[1]) * (1.0 + upd.missed * self._drift)
-                if zb[1] != 0.0:
-                    own *= 1.0 - self._gap_speed_error(innov[0] / zb[1], half_cycles, own)
+                own *= 1.0 - self._gap_speed_error(innov[0], zb[1], half_cycles, own)
                 speed = math.copysign(self.voted_speed(own, peak_tension), zb[1])
                 return np.array([zb[0] + innov[0], speed] + list(zb[2:]))
             upd.status = "resync"
-            direction = self._direction_after(t_event, zb[1])
+            direction = self._direction_after(half_cycles, zb[1])
             return np.array([self.theta_bottom, direction * self.resync_speed(innov[0], zb[1], peak_tension)]
                             + list(zb[2:]))
         gain = self._gain(self.Phi)
@@ -419,14 +418,17 @@ class ImpulsiveLuenbergerObserver:
         upd.gain, upd.eigenvalues = gain[0].tolist(), gain[1]
         return zb + gain[0] @ innov
 
-    def _gap_speed_error(self, late: float, n: int, speed: float) -> float:
+    def _gap_speed_error(self, innovation: float, theta_dot: float, n: int, speed: float) -> float:
         """The model's relative |θ̇| error [-] after a gap of n half cycles in which its bottom
-        came ``late`` s after the real one (negative: early), if the error was the same over
+        came late = innovation / θ̇ s after the real one (negative: early), if the error was the same over
         the whole gap: late / (n S), S = dT/d ln|θ̇| the model's own sensitivity of its half
         cycle to its speed (:meth:`half_cycle_sensitivity`), shrunk by the Kalman weight
         (n S σ_e)² / ((n S σ_e)² + σ_τ²) against the timing noise σ_τ = :data:`GAP_TIMING_NOISE`
         and the prior σ_e = :data:`GAP_SPEED_PRIOR`. A faster yo-yo climbs higher: late means
         too fast."""
+        if theta_dot == 0.0:
+            return 0.0
+        late = innovation / theta_dot
         S = self.half_cycle_sensitivity(speed)
         if not S or S <= 0.0:
             return 0.0
@@ -439,9 +441,9 @@ class ImpulsiveLuenbergerObserver:
         forward difference of two free half cycles of the compiled model from the current
         state (None if either does not reach its next bottom within 3 s)."""
         times = []
+        direction = 1.0 if self.x[4] >= 0.0 else -1.0
         for v in (speed, speed * (1.0 + rel)):
             x = np.array(self.x, dtype=float)
-            direction = 1.0 if x[4] >= 0.0 else -1.0
             x[0] = self.theta_bottom + direction * 1e-6
             x[4] = direction * v
             x[5] = 0.0
@@ -529,21 +531,22 @@ class ImpulsiveLuenbergerObserver:
         self._seg += 1
         self.prop.restart()
 
-    def _direction_after(self, t_event: float, theta_dot: float) -> float:
-        """The sign of θ̇ at a bottom at t_event: bottoms alternate in direction, so it flips once
-        per half cycle since the last accepted bottom (:meth:`_half_cycles_since`, so that missed
-        bottoms are counted in); the model's own sign when there was no bottom yet.
+    def _direction_after(self, half_cycles: int, theta_dot: float) -> float:
+        """The sign of θ̇ at a bottom ``half_cycles`` after the last accepted one: bottoms
+        alternate in direction, so it flips once per half cycle (counted by
+        :meth:`_half_cycles_since`, so that missed bottoms are counted in); the model's own sign
+        when there was no bottom yet.
 
         The force at the hand does not show the spin's direction (both directions give the same
         pulse): after a long gap this count is a guess."""
         if not self._last_direction or self._last_event_t is None:
             return math.copysign(1.0, theta_dot)
-        return self._last_direction * (-1.0) ** self._half_cycles_since(t_event)
+        return self._last_direction * (-1.0) ** half_cycles
 
     def _half_cycles_since(self, t_event: float) -> int:
         """Half cycles since the last accepted bottom (or the start): the time since it over the
-        last interval between corrected bottoms, or, before one was measured, over the virtual
-        yo-yo's own last half cycle; failing both, by the virtual yo-yo's own bottoms in between
+        half cycle (:attr:`_half_cycle`), or, before one was measured, over the virtual yo-yo's
+        own last half cycle; failing both, by the virtual yo-yo's own bottoms in between
         (at least 2 if it passed one, else 1).
 
         The ratio is robust to a model that drifted (its half cycle ±20% still rounds right
