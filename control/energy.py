@@ -89,7 +89,7 @@ from __future__ import annotations
 import math
 
 from yoyo.config import ControlConfig, YoyoParams
-from yoyo.observer.model import Phase
+from yoyo.observer.analytic.dynamics import Phase
 
 __all__ = ["EnergyController", "fall_force"]
 

@@ -23,7 +23,7 @@ from bisect import bisect_left
 from yoyo.config import Config
 from yoyo.control.energy import EnergyController
 from yoyo.observer.detector import BottomDetector
-from yoyo.observer.ilo import ImpulsiveLuenbergerObserver
+from yoyo.observer.ilo.luenberger import ImpulsiveLuenbergerObserver
 from yoyo.observer.measurement import (
     HandCompensation,
     PulsePairing,

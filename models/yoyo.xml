@@ -12,14 +12,14 @@
     right       theta = psi            L = r_s psi - l_w psi^2/4pi, rho = r_s - l_w psi/2pi, phi = 0
     transition  theta = theta_b + phi  L = l, rho = r, psi = theta_b
     left        theta = psi + pi       L, rho mirrored about theta_b, phi = pi
-  so theta = psi + phi in every phase. The numbers below are TABLE II; twin/plant.py writes the
+  so theta = psi + phi in every phase. The numbers below are TABLE II; twin/mujoco_plant.py writes the
   config's numbers through MjSpec and removes the joints of effects that are switched off.
   Coordinates: x horizontal, z up; the motion plane is x-z (the analytic model's x-y).
 -->
 <mujoco model="yoyo">
   <compiler angle="radian" autolimits="true"/>
 
-  <!-- The spool equalities must be stiff: twin/model.py overwrites dof_invweight0 of the chain
+  <!-- The spool equalities must be stiff: twin/mjcf.py overwrites dof_invweight0 of the chain
        joints after compiling (the near-massless links make the compiled ones, and the exact
        diagonal, huge where the lever and the string become parallel, i.e. soft constraints). -->
   <option timestep="0.00025" integrator="discrete" cone="elliptic" solver="Newton" iterations="50"

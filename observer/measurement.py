@@ -5,7 +5,7 @@ predicted tension passed through the sensor's known path (:class:`SignalPath`).
 Each real pulse is paired with the model's pulse for the same bottom, and the real yo-yo is
 taken to be where the model was at its own pulse: detector biases (pulse asymmetry, sensor lag,
 the hand's own force steps) then cancel between measurement and prediction
-(:meth:`yoyo.observer.ilo.ImpulsiveLuenbergerObserver.correct`). The parts, each on its own:
+(:meth:`yoyo.observer.ilo.luenberger.ImpulsiveLuenbergerObserver.correct`). The parts, each on its own:
 
 - :class:`HandCompensation`: the string force contains m ÿ_t, the hand's own acceleration; the
   robot knows it from its encoder (or, for the predicted signal, from the model's hand) and takes

@@ -27,7 +27,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from yoyo.config import _SECTIONS, YoyoParams, describe_keys, load_config
-from yoyo.tools.cli import main
+from yoyo.tools.cli.main import main
 
 DEFAULTS = load_config()
 

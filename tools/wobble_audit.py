@@ -3,7 +3,7 @@ comes from, per generalised force, and the phase switches' share.
 
     python -m yoyo.tools.wobble_audit DURATION [dotted.key=value ...]
 
-prints the run's status and the work [J] booked by :class:`yoyo.twin.energy.WobbleAudit`.
+prints the run's status and the work [J] booked by :class:`yoyo.twin.diagnostics.energy_budget.WobbleAudit`.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from __future__ import annotations
 import sys
 
 from yoyo.config import load_config
-from yoyo.tools.closed_loop import ClosedLoop
-from yoyo.twin.energy import WobbleAudit
+from yoyo.control.loop import ClosedLoop
+from yoyo.twin.diagnostics.energy_budget import WobbleAudit
 
 
 def audit_run(duration: float, overrides: list[str]) -> tuple[object, WobbleAudit]:

@@ -2,7 +2,7 @@ r"""What every plant offers: the :class:`Plant` protocol, the robot's :class:`Re
 :class:`PlantError`.
 
 A plant is the "real" yo-yo on the robot's hand slide. It is stepped by the closed loop
-(:class:`yoyo.tools.closed_loop.ClosedLoop`), gets the controller's hand force, and offers two
+(:class:`yoyo.control.loop.ClosedLoop`), gets the controller's hand force, and offers two
 kinds of output, kept apart on purpose:
 
 - what a **robot can read** (:meth:`Plant.read`): the force sensor's sample and the hand
@@ -10,13 +10,13 @@ kinds of output, kept apart on purpose:
 - the **ground truth** a test or a recording may look at: θ, θ̇, phase, tension, hand, centre,
   string, disc orientation, the extra effects (MuJoCo), and the events (:attr:`Plant.events`).
 
-Conventions (the analytic model's, :mod:`yoyo.observer.model`): θ is the unwinding (spin) angle
-relative to the string, 0 fully wound; phases :class:`~yoyo.observer.model.Phase` (right
+Conventions (the analytic model's, :mod:`yoyo.observer.analytic.dynamics`): θ is the unwinding (spin) angle
+relative to the string, 0 fully wound; phases :class:`~yoyo.observer.analytic.dynamics.Phase` (right
 θ < θ_b, transition, left θ >= θ_b + π); the bottom is θ = θ_b + π/2. World frame: x
 horizontal, y out of the motion plane, z up (MuJoCo's); SI units throughout.
 
-Implementations: :class:`yoyo.twin.analytic.AnalyticPlant` (the model itself, no MuJoCo) and
-:class:`yoyo.twin.plant.MujocoPlant`.
+Implementations: :class:`yoyo.twin.analytic_plant.AnalyticPlant` (the model itself, no MuJoCo) and
+:class:`yoyo.twin.mujoco_plant.MujocoPlant`.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-from yoyo.observer.events import EventRecorder
-from yoyo.observer.model import Phase
+from yoyo.observer.analytic.dynamics import Phase
+from yoyo.observer.analytic.events import EventRecorder
 
 __all__ = ["Plant", "PlantError", "Reading", "Phase"]
 

@@ -65,3 +65,33 @@ class ForceSensor:
         self.value = delayed + self.bias + noise
         self.t_sample = t
         return self.value
+
+
+def force_log(cfg: Config, t, tension, hold: float = 0.0) -> dict[str, np.ndarray]:
+    """The sensor's samples over a run sampled at (t, tension), after ``hold`` s held at rest.
+
+    Parameters
+    ----------
+    cfg : Config
+        ``sensor.*``, ``run.seed``, ``yoyo.m``, ``yoyo.g``, ``hand.y0``.
+    t, tension : array_like
+        Times [s] from the release and the true string tension [N] at them (any spacing; the
+        sensor's samples are interpolated linearly from them).
+    hold : float
+        Seconds held before the release [s].
+
+    Returns
+    -------
+    dict
+        ``t`` [s] (sample times, the release at ``hold``), ``force`` [N], ``y_t`` [m], ``u`` [N].
+    """
+    t = np.asarray(t, dtype=float)
+    tension = np.asarray(tension, dtype=float)
+    period = 1.0 / cfg.sensor.rate
+    n = int(np.floor((hold + t[-1]) / period + 1e-9))
+    ts = np.arange(1, n + 1) * period
+    weight = cfg.yoyo.m * cfg.yoyo.g
+    true = np.where(ts < hold, weight, np.interp(ts - hold, t, tension))
+    sensor = ForceSensor(cfg)
+    force = np.array([sensor.update(tk, v) for tk, v in zip(ts, true)])
+    return {"t": ts, "force": force, "y_t": np.full(n, cfg.hand.y0), "u": np.zeros(n)}

@@ -10,3 +10,7 @@ nothing installs a top-level ``control`` package):
 """
 
 __version__ = "0.1.0"
+
+from yoyo import moved as _moved_paths  # noqa: E402  (old module paths, with a DeprecationWarning)
+
+_moved_paths.install()

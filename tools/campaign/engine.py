@@ -1,7 +1,7 @@
 """Running a campaign: the task function, a local process pool, Ray, and the resumable driver.
 
 :func:`run_scenario` is the one task function both engines run: it builds the scenario's config,
-runs :func:`yoyo.tools.closed_loop.run_closed_loop` and returns the metrics row (a scenario that
+runs :func:`yoyo.control.loop.run_closed_loop` and returns the metrics row (a scenario that
 raises comes back ``failed`` with its one-line error). Workers only compute; the driver process
 stores each row as it arrives, in its own transaction, so a killed campaign loses at most the
 scenarios in flight and re-running the same command does only what is missing.
@@ -33,7 +33,7 @@ __all__ = ["run_scenario", "run_campaign", "execute", "start_forkserver", "Campa
            "RunOptions"]
 
 #: Modules the forkserver imports once before forking workers.
-PRELOAD = ["yoyo.tools.campaign.engine", "yoyo.tools.closed_loop"]
+PRELOAD = ["yoyo.tools.campaign.engine", "yoyo.control.loop"]
 
 class CampaignError(RuntimeError):
     """The campaign cannot go on (a mismatched directory, a dead worker pool): one line."""
@@ -84,8 +84,8 @@ def run_scenario(task: dict) -> dict:
         ``id``, the :func:`~yoyo.tools.campaign.metrics.scenario_metrics`, ``wall_time`` [s],
         and ``worker`` (host:pid).
     """
+    from yoyo.control.loop import run_closed_loop
     from yoyo.tools.campaign.spec import scenario_config
-    from yoyo.tools.closed_loop import run_closed_loop
 
     t0 = time.perf_counter()
     try:

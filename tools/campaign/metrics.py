@@ -14,7 +14,7 @@ import numpy as np
 __all__ = ["METRIC_COLUMNS", "N_SKIP_ERROR", "scenario_metrics"]
 
 #: Bottoms skipped before the θ̇ error statistics (the observer's transient), as in
-#: :func:`yoyo.tools.closed_loop.summarize` ("after the 3rd event").
+#: :func:`yoyo.control.loop.summarize` ("after the 3rd event").
 N_SKIP_ERROR = 3
 
 #: (column, SQL type, description with unit) of every metric, in table order.
@@ -51,7 +51,7 @@ def scenario_metrics(result: dict) -> dict:
     Parameters
     ----------
     result : dict
-        What :func:`yoyo.tools.closed_loop.run_closed_loop` returns (``status``, ``reason``,
+        What :func:`yoyo.control.loop.run_closed_loop` returns (``status``, ``reason``,
         ``bottoms``, ``rejected_events``, ``self_induced_events``, ``summary``).
 
     Returns

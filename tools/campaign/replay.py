@@ -16,9 +16,9 @@ __all__ = ["replay", "run_recorded", "find_scenario"]
 
 def run_recorded(args, cfg, duration: float, plant: str) -> dict:
     """One closed-loop run with the Rerun recording of ``yoyo run`` (``args``: the Rerun flags
-    of :func:`yoyo.tools.rerun_cli.add_arguments`; ``--no-rerun``: no recording)."""
-    from yoyo.tools.closed_loop import run_closed_loop
-    from yoyo.tools.rerun_cli import finish_run, start_run
+    of :func:`yoyo.tools.viewer.rerun_sink.add_arguments`; ``--no-rerun``: no recording)."""
+    from yoyo.control.loop import run_closed_loop
+    from yoyo.tools.viewer.rerun_sink import finish_run, start_run
 
     logger = start_run(args, cfg, "replay")
     res = run_closed_loop(cfg, duration, plant=plant, progress=False, logger=logger)
@@ -28,7 +28,7 @@ def run_recorded(args, cfg, duration: float, plant: str) -> dict:
 
 def find_scenario(store, text: str) -> dict:
     """The plan row of the scenario whose id is ``text`` or starts with it (unique)."""
-    from yoyo.tools.cli import UsageError
+    from yoyo.files import UsageError
 
     row = store.scenario(text)
     if row is not None:

@@ -1,0 +1,131 @@
+"""The robot calibrates its yo-yo before it plays (``observer.calibration = drop``).
+
+The robot locks its hand, holds the yo-yo fully wound at rest for ``observer.calibration_hold``
+s, releases it and lets it bounce open loop for ``observer.calibration_time`` s, reading its own
+force sensor (``sensor.*``: rate, noise, bias, path) the whole time. The log is fitted by the
+analytic model exactly as ``yoyo identify --force`` does (:mod:`yoyo.observer.identify.fit`), and the
+observer's model then believes the identified m, r, l_w, J, e (``model.params.*``) instead of
+what the config says. Whatever the config's model believes beforehand only seeds nothing: the
+fit starts from its own closed-form first guesses, and the fixed parameters (l, m_t, g) come
+from the config's model. With ``observer.calibration_model = best`` the model's structure is
+tested too: when ``model.variant`` fits the drop poorly the other variant is fitted, and the
+robot believes whichever leaves the smaller force residual.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+import numpy as np
+
+from yoyo.config import Config, ModelConfig
+
+#: The model structures the self-calibration can choose from: every ``model.variant``.
+MODEL_VARIANTS = next(f for f in fields(ModelConfig) if f.name == "variant").metadata["check"].spec["options"]
+
+__all__ = ["drop_log", "self_calibrate", "MODEL_VARIANTS", "RESIDUAL_NOISE_FACTOR"]
+
+
+def drop_log(cfg: Config, plant: str = "mujoco") -> dict[str, np.ndarray]:
+    """The force log of the drop test on the real yo-yo (``cfg.yoyo``), hand locked.
+
+    Returns
+    -------
+    dict
+        ``t`` [s] from the start of the hold, ``force`` [N], ``y_t`` [m], ``u`` [N].
+    """
+    from yoyo.twin.sensor import force_log
+
+    o = cfg.observer
+    if plant == "mujoco":
+        from yoyo.twin.open_loop import run_plant
+
+        _, rec = run_plant(cfg, o.calibration_time, hand_mode="fixed")
+        s = rec["samples"]
+        t, tension = s["t"], s["tension"]
+    else:
+        from dataclasses import replace
+
+        from yoyo.observer.analytic.compiled import simulate_fast
+        from yoyo.observer.analytic.dynamics import YoyoModel
+
+        model = YoyoModel(cfg.yoyo, replace(cfg.model, theta_s="held"), replace(cfg.hand, mode="fixed"))
+        tr = simulate_fast(model, o.calibration_time, dt=cfg.model.dt)
+        t, tension = tr.t, tr.tension
+    return force_log(cfg, t, tension, o.calibration_hold)
+
+
+#: The other model structures are fitted too when the configured one leaves a force residual
+#: above this many times the sensor's noise (a right model leaves about the noise, plus the
+#: plant's unmodelled effects; the threshold only saves the extra fits' time, the choice is
+#: always the smallest residual).
+RESIDUAL_NOISE_FACTOR = 2.0
+
+
+def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
+    """Drop test, fit, and the config the robot then plays with.
+
+    With ``observer.calibration_model = best`` the other ``model.variant`` is fitted as well when
+    the configured one fits the drop poorly (:data:`RESIDUAL_NOISE_FACTOR`), and the robot
+    believes the structure that fits best: a model bank of two, chosen by the data.
+
+    Returns
+    -------
+    (Config, dict)
+        ``cfg`` with ``model.params.*`` (and ``model.variant``) set to what the drop identified,
+        and a record of the calibration: ``variant``, ``params`` {name: {value, std}}, ``alpha0``
+        (rescaled so that α0 e stays as configured), ``residual_rms`` [N],
+        ``residual_rms_by_variant`` {variant: [N]} (the structures fitted), ``n_samples``,
+        ``release`` [s] (no wall time: the same seed gives the same record, byte for byte).
+    """
+    from yoyo.observer.identify.fit import detect_release
+
+    log = drop_log(cfg, plant)
+    t0, hold = detect_release(log["t"], log["force"])
+    variant = cfg.model.variant
+    fits = {variant: _fit_drop(cfg, log, t0, hold)}
+    if (cfg.observer.calibration_model == "best"
+            and fits[variant][0].residual_rms["force"] > RESIDUAL_NOISE_FACTOR * cfg.sensor.noise):
+        for other in MODEL_VARIANTS:
+            if other not in fits:
+                fits[other] = _fit_drop(cfg.with_overrides({"model.variant": other}), log, t0, hold)
+    best = min(fits, key=lambda v: fits[v][0].residual_rms["force"])
+    res, found = fits[best]
+    overrides = {f"model.params.{n}": v for n, (v, _) in found.items()}
+    overrides["model.variant"] = best
+    if "e" in found and cfg.model_params.e > 0.0:
+        # the push is alpha x the Eq. (23) bracket, which is proportional to e: keep alpha0 e,
+        # the push the controller starts with, as it was tuned
+        overrides["control.alpha0"] = cfg.control.alpha0 * cfg.model_params.e / found["e"][0]
+    calibrated = cfg.with_overrides(overrides)
+    info = {"variant": best,
+            "params": {n: {"value": v, "std": s} for n, (v, s) in found.items()},
+            "alpha0": calibrated.control.alpha0,
+            "residual_rms": {k: float(v) for k, v in res.residual_rms.items()},
+            "residual_rms_by_variant": {v: float(f[0].residual_rms["force"]) for v, f in fits.items()},
+            "n_samples": int(log["t"].size), "release": float(res.values().get("t0", t0))}
+    return calibrated, info
+
+
+def _fit_drop(cfg: Config, log: dict, t0: float, hold: float):
+    """Fit the drop's force log with ``cfg.model``; (FitResult, {name: (value, std)} believed)."""
+    from yoyo.observer.identify.fit import (
+        FLAG_REL_HALF_WIDTH,
+        PHYSICAL,
+        Z95,
+        Channel,
+        Problem,
+        fit,
+        identifiable_default,
+    )
+
+    problem = Problem([Channel("force", log["t"], log["force"])], cfg.model_params, cfg.model,
+                      cfg.hand, t0=t0, hold=hold)
+    res = fit(problem, identifiable_default(problem))
+    # believe what the log pins down: a 95% interval within FLAG_REL_HALF_WIDTH of the value.
+    # (Not the fit's near-null-direction flag: r and e are strongly correlated in a drop, and
+    # whether the normalised Fisher information's smallest eigenvalue falls under its threshold
+    # depends on where the fit started, while their intervals stay ~0.1% wide.)
+    found = {n: (float(v), float(s)) for n, v, s in zip(res.names, res.value, res.std)
+             if n in PHYSICAL and np.isfinite(s) and Z95 * s <= FLAG_REL_HALF_WIDTH * abs(v)}
+    return res, found

@@ -1,0 +1,64 @@
+"""The robot's self-calibration (``observer.calibration = drop``, control/drop_test.py).
+
+Independent truth: on the analytic plant the drop is simulated by the observer's own model with
+the config's yo-yo (TABLE II), so the fit must find TABLE II within its reported intervals,
+whatever the observer's model believed beforehand; on the MuJoCo plant (an exact thick-string
+spool) the thick model must leave the smaller residual.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from yoyo.config import load_config
+from yoyo.control.drop_test import MODEL_VARIANTS, self_calibrate
+
+
+def test_the_drop_finds_table_ii_whatever_the_model_believed():
+    truth = load_config().yoyo
+    for belief in ([], ["model.params.r=0.011", "model.params.J=4.8e-5", "model.params.e=0.000845"]):
+        cfg, info = self_calibrate(load_config(overrides=belief), plant="analytic")
+        assert set(info["params"]) == {"m", "r", "l_w", "J", "e"}, belief
+        for name, p in info["params"].items():
+            # 4 std: a 99.99% band for one parameter, ~99.9% for all five (Gaussian errors)
+            assert abs(p["value"] - getattr(truth, name)) <= 4.0 * p["std"], (belief, name, p)
+            assert getattr(cfg.model_params, name) == p["value"]
+        assert cfg.model.variant == info["variant"] == "thick"
+
+
+def test_a_wrong_model_structure_is_replaced_by_the_one_the_drop_prefers():
+    """The MuJoCo plant winds a thick string (its spool is exact, DESIGN §2); a robot that believes
+    the thin-string ('past') model fits the drop worse than twice the sensor noise, so it fits
+    both structures and plays with the one that leaves the smaller residual, the thick one —
+    unless told to keep its configured structure. (The analytic plant cannot show this: it is
+    the observer's model itself, structure included.)"""
+    cfg, info = self_calibrate(load_config(overrides=["model.variant=past"]))
+    rms = info["residual_rms_by_variant"]
+    assert set(rms) == set(MODEL_VARIANTS)
+    assert rms["past"] > 2.0 * cfg.sensor.noise
+    assert rms["thick"] < rms["past"]
+    assert info["variant"] == cfg.model.variant == "thick"
+    kept, info = self_calibrate(load_config(overrides=["model.variant=past",
+                                                       "observer.calibration_model=config"]))
+    assert kept.model.variant == info["variant"] == "past"
+    assert set(info["residual_rms_by_variant"]) == {"past"}
+
+
+def test_the_covariance_jacobian_does_not_step_below_a_lower_bound():
+    """A fit that ends on a lower bound (l_w or e at 0: seen in the sensor-faults campaign, where
+    the thick model's r_s = hypot(r, sqrt(l l_w / π)) then raised a math domain error) gets a
+    forward difference there; elsewhere the difference stays central (exact for a quadratic)."""
+    from yoyo.observer.identify.fit import _jacobian
+
+    def fun(z):
+        return np.array([math.sqrt(z[0]) + z[1] ** 2])       # not defined for z[0] < 0
+
+    z = np.array([0.0, 3.0])
+    J = _jacobian(fun, z, step=1e-6, lo=np.array([0.0, -10.0]))
+    assert J[0, 0] == pytest.approx(1.0 / math.sqrt(1e-6))    # (sqrt(h) - 0) / h
+    assert J[0, 1] == pytest.approx(6.0, rel=1e-9)
+    with pytest.raises(ValueError):
+        _jacobian(fun, z, step=1e-6)                          # central: sqrt(-h)

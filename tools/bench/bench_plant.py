@@ -1,0 +1,79 @@
+"""Plant speed, measured side by side in one process (DESIGN §7): ``bench_plant(cfg)``.
+
+``twin_vs_bare_mj_step`` is the speed of the twin's closed-loop-shaped loop (``MujocoPlant.step`` at
+the 1 kHz control tick, phase switching, event recording and one sensor read per tick) relative
+to a bare Python loop of ``mujoco.mj_step(m, d)`` on the same compiled model for the same
+simulated time (bare_time / twin_time; 1 means no overhead). The bare loop does not switch
+phases, so it is run on a copy of the twin's model from the same state (its physics goes wrong
+after the first boundary, which does not change its cost).
+"""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+
+from yoyo.config import Config
+from yoyo.twin.mujoco_plant import MujocoPlant
+
+__all__ = ["bench_plant", "best_interleaved"]
+
+
+def best_interleaved(fa, fb, repeat: int) -> tuple[float, float]:
+    """Best wall time of each of two loops, run alternately (a slow spell of this shared
+    machine then hits both alike). Shared by every side-by-side ratio of ``yoyo bench``."""
+    ta = tb = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fa()
+        ta = min(ta, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        fb()
+        tb = min(tb, time.perf_counter() - t0)
+    return ta, tb
+
+
+def bench_plant(cfg: Config, repeat: int = 3, duration: float = 5.0) -> dict:
+    """Ratios and costs of the plant loop; sim seconds per wall second in both presets.
+
+    Best of ``max(repeat, 5)`` over 5 s each (2 s and best of 3 scattered by +-5% here)."""
+    repeat = max(repeat, 5)
+    out_sps = {}
+    ratios, costs = {}, {}
+    for preset in ("full", "analytic-equivalent"):
+        c = cfg.with_overrides({"plant.preset": preset})
+        plant = MujocoPlant(c, "fixed")
+        n_tick = max(1, int(round(1e-3 / plant.timestep)))
+        n_ticks = int(round(duration / (n_tick * plant.timestep)))
+
+        def twin_loop(plant=plant, n_tick=n_tick, n_ticks=n_ticks):
+            plant.reset()
+            for _ in range(n_ticks):
+                plant.step(n_tick)
+                plant.read()
+
+        m = plant.model
+        d = mujoco.MjData(m)
+
+        def bare_loop(m=m, d=d, n=n_tick * n_ticks, plant=plant):
+            plant.reset()
+            d.qpos[:] = plant.data.qpos
+            d.qvel[:] = plant.data.qvel
+            d.eq_active[:] = plant.data.eq_active
+            d.time = 0.0
+            step = mujoco.mj_step
+            for _ in range(n):
+                step(m, d)
+
+        t_twin, t_bare = best_interleaved(twin_loop, bare_loop, repeat)
+        out_sps[preset] = duration / t_twin
+        if preset == "full":
+            ratios["twin_vs_bare_mj_step"] = t_bare / t_twin
+            costs["plant_step_full"] = t_twin / (n_tick * n_ticks)
+            costs["bare_mj_step_full"] = t_bare / (n_tick * n_ticks)
+        else:
+            ratios["twin_vs_bare_mj_step_analytic_equivalent"] = t_bare / t_twin
+            costs["plant_step_analytic_equivalent"] = t_twin / (n_tick * n_ticks)
+            costs["bare_mj_step_analytic_equivalent"] = t_bare / (n_tick * n_ticks)
+    return {"ratios": ratios, "costs": costs, "sim_seconds_per_second": out_sps}
