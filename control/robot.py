@@ -23,7 +23,7 @@ from bisect import bisect_left
 from yoyo.config import Config
 from yoyo.control.energy import EnergyController
 from yoyo.observer.detector import BottomDetector
-from yoyo.observer.ilo.luenberger import ImpulsiveLuenbergerObserver
+from yoyo.observer.ilo.luenberger import THETA, THETA_DOT, Y_T, ImpulsiveLuenbergerObserver
 from yoyo.observer.measurement import (
     HandCompensation,
     PulsePairing,
@@ -58,7 +58,7 @@ class Robot:
         self.detector = BottomDetector.from_config(cfg)
         self.observer = obs = ImpulsiveLuenbergerObserver(cfg)
         x0 = obs.x.copy()
-        x0[4] = cfg.run.throw_speed * (1.0 + cfg.observer.initial_speed_error)
+        x0[THETA_DOT] = cfg.run.throw_speed * (1.0 + cfg.observer.initial_speed_error)
         obs.reinitialise(x0)
         self.controller = EnergyController(cfg.control, cfg.model_params, theta_bottom=obs.theta_bottom)
         # the same detector on the observer's predicted tension, through the sensor's known path
@@ -68,7 +68,7 @@ class Robot:
         m, y0 = cfg.model_params.m, cfg.hand.y0
         self._compensate = cfg.detector.hand_compensation
         self._comp = HandCompensation(cfg.sensor, m, dt, y0)
-        self._comp_model = HandCompensation(cfg.sensor, m, dt, float(obs.x[3]))
+        self._comp_model = HandCompensation(cfg.sensor, m, dt, float(obs.x[Y_T]))
         self._control_on = cfg.run.control
         tau = cfg.control.force_tau
         self._lag = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
@@ -85,8 +85,8 @@ class Robot:
         obs = self.observer
         if self._control_on:
             x = obs.x
-            th = x.item(0)
-            u_cmd = self.controller.force(th, x.item(4), obs.model.spool.phase(th), t,
+            th = x.item(THETA)
+            u_cmd = self.controller.force(th, x.item(THETA_DOT), obs.model.spool.phase(th), t,
                                           self.detector.onset)
         else:
             u_cmd = 0.0
@@ -102,7 +102,7 @@ class Robot:
         predicted = self._model_path.update(t, obs.tension)
         if self._compensate:
             f = f - self._comp.update(t, y)
-            predicted -= self._comp_model.update(t, float(obs.x[3]))
+            predicted -= self._comp_model.update(t, float(obs.x[Y_T]))
         ev = self.detector.update(t, f)
         mev = self.model_detector.update(t, predicted)
         if mev is not None:

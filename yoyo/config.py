@@ -280,7 +280,7 @@ class PlantConfig:
     switch: str = _check(_choice("spin", "energy"), "spin",
                          "velocities at a phase switch: spin (theta_dot scaled to keep the spin "
                          "energy, the other joints kept) or energy (the total energy and the string "
-                         "angle's momentum kept; over many bounces it pumps the wobble, see the README)")
+                         "angle's momentum kept; over many bounces it pumps the wobble, see docs/physics.md)")
     equality_timeconst: float = _check(_range(1e-5, 0.1), 5e-4,
                                        "solref time constant of the spool equalities [s]")
 
@@ -307,11 +307,47 @@ class ObserverConfig:
                           "error; distinct with 'timing' (one output)")
     gate: float = _check(_range(0.1, 10.0), 1.5707963267948966,
                          "a bottom event whose theta innovation exceeds this is implausible: "
-                         "rejected when it comes too soon or (up to twice in a row) while the "
-                         "model tracks, else re-synchronised [rad]")
+                         "rejected when it comes too soon or (up to observer.spurious_rejects in "
+                         "a row) while the model tracks, else re-synchronised [rad]")
+    spurious_rejects: int = _check(_integer(0, 1000), 2,
+                                   "pulses in a row, each beyond observer.gate from the bottom of a "
+                                   "model that tracked the last bottom, rejected as not bottoms "
+                                   "before the next one re-synchronises")
+    plausible_speed: float = _check(_range(0.0, 1.0), 0.5,
+                                    "a model spin speed at a bottom below this fraction of the "
+                                    "pulse peak's speed (T = m (g + r theta_dot^2)) is implausible: "
+                                    "re-synchronised [-]")
+    peak_trust: float = _check(_range(0.0, 10.0), 0.3,
+                               "at a re-synchronisation the pulse peak's speed is believed if it is "
+                               "within this fraction of the speed at the last accepted bottom [-]")
+    half_cycles_kept: int = _check(_integer(1, 1000), 5,
+                                   "the half cycle that counts the missed bottoms is the median of "
+                                   "this many last intervals between consecutive accepted bottoms")
+    drift_weight: float = _check(_range(0.0, 1.0), 0.2,
+                                 "weight of the running mean of the model's drift (its relative "
+                                 "spin speed correction at a bottom one half cycle after the last); "
+                                 "after n missed bottoms its speed is corrected by n x the drift [-]")
+    drift_clip: float = _check(_range(0.0, 1.0), 0.02,
+                               "each relative spin speed correction is clipped to +- this before "
+                               "it enters the drift [-]")
+    gap_timing_noise: float = _check(_range(0.0, 1.0, lo_open=True), 0.003,
+                                     "after missed bottoms: the spread of a bottom's detected time, "
+                                     "against which the model's speed is corrected from its timing [s]")
+    gap_speed_prior: float = _check(_range(0.0, 1.0), 0.015,
+                                    "after missed bottoms: the spread of the model's own relative "
+                                    "spin speed error, the prior of that timing correction [-]")
+    outvote_margin: float = _check(_range(0.0, 10.0), 0.08,
+                                   "after missed bottoms the model's spin speed is overruled (by the "
+                                   "median of the three) only when the pulse peak's speed and the last "
+                                   "bottom's both differ from it by more than this fraction, on the "
+                                   "same side [-]")
+    initial_interval: float = _check(_range(0.05, 10.0), 0.5,
+                                     "first guess of the time between bottoms, until one is measured "
+                                     "(the pieces of Eq. 21, the double-pulse and own-bottom "
+                                     "windows) [s]")
     estimate_friction: bool = _check(_boolean, False,
                                      "also estimate the spin friction e (a third observer state, "
-                                     "relative to model.params.e; see the README's known limits)")
+                                     "relative to model.params.e; see docs/limits.md)")
     friction_pole: float = _check(_range(0.0, 0.999), 0.7,
                                   "the eigenvalue placed for the friction state (closer to 1: "
                                   "slower, smoother adaptation)")
@@ -486,7 +522,8 @@ class FaultsConfig:
                                   "duration of a hand kick (a constant force) [s]")
 
 
-_SECTIONS = {
+#: section name -> its frozen dataclass, in the order of the config file and the key table
+SECTIONS = {
     "yoyo": YoyoParams,
     "model": ModelConfig,
     "hand": HandConfig,
@@ -603,8 +640,8 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 def _set_dotted(data: dict, key: str, value: Any) -> None:
     parts = key.split(".")
-    if parts[0] not in _SECTIONS:
-        raise ConfigError(f"{key}: unknown section {parts[0]!r}, allowed {', '.join(_SECTIONS)}")
+    if parts[0] not in SECTIONS:
+        raise ConfigError(f"{key}: unknown section {parts[0]!r}, allowed {', '.join(SECTIONS)}")
     node = data
     for i, part in enumerate(parts[:-1]):
         if not isinstance(node.get(part), dict):
@@ -639,10 +676,10 @@ def _build_section(cls: type, name: str, raw: Any) -> Any:
 def _build(data: Any) -> Config:
     if not isinstance(data, dict):
         raise ConfigError(f"config: expected a mapping of sections, got {type(data).__name__}")
-    unknown = sorted(set(data) - set(_SECTIONS), key=str)
+    unknown = sorted(set(data) - set(SECTIONS), key=str)
     if unknown:
-        raise ConfigError(f"{_key(unknown[0])}: unknown section, allowed {', '.join(_SECTIONS)}")
-    sections = {name: _build_section(cls, name, data.get(name)) for name, cls in _SECTIONS.items()}
+        raise ConfigError(f"{_key(unknown[0])}: unknown section, allowed {', '.join(SECTIONS)}")
+    sections = {name: _build_section(cls, name, data.get(name)) for name, cls in SECTIONS.items()}
     params = sections["model"].params
     if not isinstance(params, dict):
         raise ConfigError(f"model.params: expected a mapping of yoyo.* keys, got {_show(params)}")
@@ -780,9 +817,9 @@ def _merge(into: dict, more: dict) -> None:
 
 
 def describe_keys() -> list[tuple[str, Any, str]]:
-    """(dotted key, default, description) for every key: used by the README and ``yoyo config``."""
+    """(dotted key, default, description) for every key: used by docs/config.md and ``yoyo config``."""
     rows = []
-    for name, cls in _SECTIONS.items():
+    for name, cls in SECTIONS.items():
         for f in fields(cls):
             default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
             rows.append((f"{name}.{f.name}", default, f.metadata.get("doc", "")))

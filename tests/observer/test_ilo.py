@@ -23,8 +23,8 @@ def test_gain_places_the_eigenvalues():
 
 
 def test_far_event_resyncs():
-    cfg = load_config(overrides=["model.theta_s=held", "hand.mode=force"])
-    obs = ImpulsiveLuenbergerObserver(cfg, expected_interval=0.95)
+    cfg = load_config(overrides=["model.theta_s=held", "hand.mode=force", "observer.initial_interval=0.95"])
+    obs = ImpulsiveLuenbergerObserver(cfg)
     t = 0.0
     for _ in range(200):                              # 0.2 s into the first fall: far from bottom
         t = round(t + 1e-3, 9)
@@ -40,13 +40,11 @@ def test_far_event_resyncs():
 def test_lone_far_pulses_are_rejected_while_the_model_tracks():
     """After a corrected bottom, a pulse mid-climb (well before the next bottom is due, a quarter
     turn or more from the model's bottom) is not a bottom: it is rejected and leaves the virtual
-    yo-yo as it was, up to SPURIOUS_DOUBT in a row; the next one re-synchronises (a model that is
-    really lost must still be found)."""
-    from yoyo.observer.ilo.luenberger import SPURIOUS_DOUBT
-
-    cfg = load_config(overrides=["model.theta_s=held", "hand.mode=force"])
-    obs = ImpulsiveLuenbergerObserver(cfg, expected_interval=0.95)
-    twin = ImpulsiveLuenbergerObserver(cfg, expected_interval=0.95)     # sees no pulse
+    yo-yo as it was, up to observer.spurious_rejects in a row; the next one re-synchronises (a
+    model that is really lost must still be found)."""
+    cfg = load_config(overrides=["model.theta_s=held", "hand.mode=force", "observer.initial_interval=0.95"])
+    obs = ImpulsiveLuenbergerObserver(cfg)
+    twin = ImpulsiveLuenbergerObserver(cfg)                            # sees no pulse
     t = 0.0
 
     def step_to(t_end):
@@ -61,7 +59,7 @@ def test_lone_far_pulses_are_rejected_while_the_model_tracks():
     assert obs.correct(t, 0.0).status == "corrected"
     assert twin.correct(t, 0.0).status == "corrected"
     step_to(t + 0.6 * 0.95)                            # well up the climb, before the next bottom
-    for _ in range(SPURIOUS_DOUBT):
+    for _ in range(cfg.observer.spurious_rejects):
         upd = obs.correct(t, 0.0)
         assert upd.status == "rejected" and abs(upd.innovation[0]) > obs.gate
         step_to(t + 0.02)
@@ -84,8 +82,8 @@ def test_model_bottoms_skip_the_jump_of_a_correction():
     it: the state jumps across θ_b + π/2 between two ticks, which is not the model passing its
     bottom. Counting such a jump made the observer's half cycle half the real one (and every
     bottom after it a 'gap'); only the model's own flow counts."""
-    cfg = load_config(overrides=["model.theta_s=held", "hand.mode=force"])
-    obs = ImpulsiveLuenbergerObserver(cfg, expected_interval=0.95)
+    cfg = load_config(overrides=["model.theta_s=held", "hand.mode=force", "observer.initial_interval=0.95"])
+    obs = ImpulsiveLuenbergerObserver(cfg)
     t = 0.0
     for _ in range(300):                              # 0.3 s into the first fall
         t = round(t + 1e-3, 9)
@@ -97,13 +95,13 @@ def test_model_bottoms_skip_the_jump_of_a_correction():
         t = round(t + 1e-3, 9)
         obs.step(t, 0.0)
     assert obs.theta > obs.theta_bottom               # on the far side of the bottom now
-    assert obs._model_bottoms(0.0, t) == []
+    assert obs.gaps.model_bottoms(0.0, t) == []
     # its own next bottom, after the climb from there, does count
     t_end = t + 1.5
     while t < t_end:
         t = round(t + 1e-3, 9)
         obs.step(t, 0.0)
-    own = obs._model_bottoms(t_jump + 0.1, t)
+    own = obs.gaps.model_bottoms(t_jump + 0.1, t)
     assert len(own) >= 1 and all(tc > t_jump + 0.1 for tc in own)
 
 
@@ -115,8 +113,8 @@ def test_half_cycle_sensitivity_matches_an_independent_integration():
     (part of it, the turn round the axle, gets shorter with speed)."""
     from yoyo.observer.analytic.trajectory import simulate
 
-    cfg = load_config(overrides=["model.theta_s=held", "hand.mode=force"])
-    obs = ImpulsiveLuenbergerObserver(cfg, expected_interval=0.95)
+    cfg = load_config(overrides=["model.theta_s=held", "hand.mode=force", "observer.initial_interval=0.95"])
+    obs = ImpulsiveLuenbergerObserver(cfg)
     _run_to_own_bottom(obs, 0.0)
     speed = abs(obs.theta_dot)
     S = obs.half_cycle_sensitivity(speed)
@@ -134,9 +132,7 @@ def test_half_cycle_sensitivity_matches_an_independent_integration():
 
 def test_voted_speed_overrules_the_model_only_when_both_others_disagree():
     """The model's |θ̇| stands unless the pulse peak's speed and the last bottom's are both more
-    than SPEED_OUTVOTED from it on the same side; then the median of the three is taken."""
-    from yoyo.observer.ilo.luenberger import SPEED_OUTVOTED
-
+    than observer.outvote_margin from it on the same side; then the median of the three is taken."""
     cfg = load_config(overrides=["model.theta_s=held", "hand.mode=force"])
     obs = ImpulsiveLuenbergerObserver(cfg)
     p = cfg.model_params
@@ -145,10 +141,10 @@ def test_voted_speed_overrules_the_model_only_when_both_others_disagree():
         return p.m * (p.g + p.r * v * v)
 
     assert obs.voted_speed(24.0, peak(30.0)) == pytest.approx(24.0)   # no last bottom yet
-    obs._last_speed = 29.5
+    obs.gaps.last_speed = 29.5
     assert obs.voted_speed(30.0, peak(30.9)) == pytest.approx(30.0)   # all agree
     assert obs.voted_speed(30.0, peak(60.0)) == pytest.approx(30.0)   # a snap: the peak alone
     assert obs.voted_speed(24.0, peak(20.0)) == pytest.approx(24.0)   # the two disagree in sign
     assert obs.voted_speed(24.0, peak(30.0)) == pytest.approx(29.5)   # both say faster: median
-    edge = 29.5 / (1.0 + 0.999 * SPEED_OUTVOTED)                       # just inside the margin
+    edge = 29.5 / (1.0 + 0.999 * cfg.observer.outvote_margin)     # just inside the margin
     assert obs.voted_speed(edge, peak(30.0)) == pytest.approx(edge)
