@@ -3,7 +3,7 @@
 The robot locks its hand, holds the yo-yo fully wound at rest for ``observer.calibration_hold``
 s, releases it and lets it bounce open loop for ``observer.calibration_time`` s, reading its own
 force sensor (``sensor.*``: rate, noise, bias, path) the whole time. The log is fitted by the
-analytic model exactly as ``yoyo identify --force`` does (:mod:`yoyo.observer.identify.fit`), and the
+analytic model exactly as ``yoyo identify --force`` does (:mod:`yoyo.observer.identify`), and the
 observer's model then believes the identified m, r, l_w, J, e (``model.params.*``) instead of
 what the config says. Whatever the config's model believes beforehand only seeds nothing: the
 fit starts from its own closed-form first guesses, and the fixed parameters (l, m_t, g) come
@@ -78,7 +78,7 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
         ``residual_rms_by_variant`` {variant: [N]} (the structures fitted), ``n_samples``,
         ``release`` [s] (no wall time: the same seed gives the same record, byte for byte).
     """
-    from yoyo.observer.identify.fit import detect_release
+    from yoyo.observer.identify import detect_release
 
     log = drop_log(cfg, plant)
     t0, hold = detect_release(log["t"], log["force"])
@@ -109,7 +109,7 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
 
 def _fit_drop(cfg: Config, log: dict, t0: float, hold: float):
     """Fit the drop's force log with ``cfg.model``; (FitResult, {name: (value, std)} believed)."""
-    from yoyo.observer.identify.fit import (
+    from yoyo.observer.identify import (
         FLAG_REL_HALF_WIDTH,
         PHYSICAL,
         Z95,

@@ -51,14 +51,14 @@ def test_the_covariance_jacobian_does_not_step_below_a_lower_bound():
     """A fit that ends on a lower bound (l_w or e at 0: seen in the sensor-faults campaign, where
     the thick model's r_s = hypot(r, sqrt(l l_w / π)) then raised a math domain error) gets a
     forward difference there; elsewhere the difference stays central (exact for a quadratic)."""
-    from yoyo.observer.identify.fit import _jacobian
+    from yoyo.observer.identify.intervals import jacobian
 
     def fun(z):
         return np.array([math.sqrt(z[0]) + z[1] ** 2])       # not defined for z[0] < 0
 
     z = np.array([0.0, 3.0])
-    J = _jacobian(fun, z, step=1e-6, lo=np.array([0.0, -10.0]))
+    J = jacobian(fun, z, step=1e-6, lo=np.array([0.0, -10.0]))
     assert J[0, 0] == pytest.approx(1.0 / math.sqrt(1e-6))    # (sqrt(h) - 0) / h
     assert J[0, 1] == pytest.approx(6.0, rel=1e-9)
     with pytest.raises(ValueError):
-        _jacobian(fun, z, step=1e-6)                          # central: sqrt(-h)
+        jacobian(fun, z, step=1e-6)                          # central: sqrt(-h)

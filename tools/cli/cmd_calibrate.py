@@ -60,6 +60,20 @@ def add_arguments(p) -> None:
                    help="write DIR/plant.yaml, DIR/report.html (+ plotly.min.js) and DIR/fit.png")
 
 
+#: The option of each argument a calibration error names (its one-line message names the option).
+FLAGS = {"keys": "--fit", "mocap": "--mocap", "force": "--force", "release_time": "--release-time",
+         "optimizer": "--optimizer"}
+
+
+def _message(exc) -> str:
+    """A :class:`~yoyo.tools.sysid.plant_recording.CalibrationError`'s message, with the option
+    in place of the argument it names."""
+    text, arg = str(exc), exc.argument
+    if arg in FLAGS and text.startswith(arg):
+        return FLAGS[arg] + text[len(arg):]
+    return text
+
+
 def _keys(text: str) -> list[str]:
     return [k.strip() for k in text.split(",") if k.strip()]
 
@@ -78,7 +92,7 @@ def _check_out(out: str) -> Path:
 
 
 def print_table(cal) -> None:
-    from yoyo.tools.sysid.plant_sysid import UNITS
+    from yoyo.tools.sysid.plant_keys import KEY_UNITS
 
     print(f"calibrated the MuJoCo plant from {', '.join(cal.sigma)}; release t0 = "
           f"{cal.release['t0']:.6g} s ({cal.release['source']}"
@@ -90,7 +104,7 @@ def print_table(cal) -> None:
         rel = "" if cal.rel_std[n] is None else f"{cal.rel_std[n]:.3%}"
         flag = "" if cal.identifiable[n] else f"NOT IDENTIFIABLE: {cal.flags[n]}"
         print(f"  {n:<26}{cal.initial[n]:>12.6g}{cal.value[n]:>13.6g}"
-              f"{('—' if hw is None else f'{hw:.4g}'):>12}{rel:>10}  {UNITS[n]:<10} {flag}")
+              f"{('—' if hw is None else f'{hw:.4g}'):>12}{rel:>10}  {KEY_UNITS[n]:<10} {flag}")
     for n, note in cal.notes.items():
         print(f"  note: {n} {note}")
     for c in cal.sigma:
@@ -189,11 +203,15 @@ def _umask() -> int:
 
 
 def run(args, cfg: Config) -> dict:
-    from yoyo.tools.sysid.plant_sysid import UNITS, CalibrationError, calibrate, check_keys, read_recording
+    from yoyo.tools.sysid.plant_keys import KEY_UNITS, check_keys
+    from yoyo.tools.sysid.plant_recording import CalibrationError, recording_from_logs
+    from yoyo.tools.sysid.plant_sysid import calibrate
 
     out = _check_out(args.out) if args.out else None
+    if not args.mocap and not args.force:
+        raise UsageError("give --mocap FILE and/or --force FILE (CSV with a header row, SI units)")
     try:
-        rec = read_recording(args.mocap, args.force, args.release_time)
+        rec = recording_from_logs(args.mocap, args.force, args.release_time)
         keys = _keys(args.fit)
         check_keys(cfg, keys, rec)
         cal = calibrate(cfg, rec, keys, optimizer=args.optimizer, max_iter=args.max_iter,
@@ -201,14 +219,14 @@ def run(args, cfg: Config) -> dict:
                         t0=None if args.release_time is None else float(args.release_time),
                         bootstrap=args.bootstrap, seed=cfg.run.seed)
     except CalibrationError as exc:
-        raise UsageError(str(exc)) from None
+        raise UsageError(_message(exc)) from None
     print_table(cal)
     params = {}
     for n in cal.keys:
         lo, hi = cal.ci95[n]
         params[n] = {"value": cal.value[n], "std": cal.std[n], "ci95": [lo, hi],
                      "rel_std": cal.rel_std[n], "identifiable": cal.identifiable[n],
-                     "flag": cal.flags[n], "unit": UNITS[n], "initial": cal.initial[n],
+                     "flag": cal.flags[n], "unit": KEY_UNITS[n], "initial": cal.initial[n],
                      "ci95_method": cal.extras["ci95_method"], "wald": cal.extras["wald"][n],
                      "note": cal.notes.get(n, "")}
     result = {

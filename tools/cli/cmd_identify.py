@@ -1,6 +1,6 @@
 """``yoyo identify``: the yo-yo's parameters, with uncertainty, from mocap and/or force logs.
 
-The fit and its rules are in :mod:`yoyo.observer.identify.fit`; the file formats in
+The fit and its rules are in :mod:`yoyo.observer.identify`; the file formats in
 :mod:`yoyo.tools.logs.csv_logs`. Writes ``--json PATH`` (the contract below), and with ``--out
 PREFIX`` a config overlay ``PREFIX.yaml`` (``model.params.*`` of the identified parameters, for
 ``yoyo run --config PREFIX.yaml``) and a figure ``PREFIX.png``.
@@ -35,6 +35,9 @@ PROFILE_CORRELATION = 0.95
 #: The profile interval replaces the Wald one when an edge differs by more than this fraction
 #: of the Wald half-width.
 PROFILE_CHANGE = 0.1
+#: The option of each argument of :func:`yoyo.observer.identify.fit` (its errors name the
+#: argument, the one-line message the option).
+FLAGS = {"names": "--fit", "loss": "--loss", "optimizer": "--optimizer"}
 
 
 def add_arguments(p) -> None:
@@ -57,7 +60,7 @@ def add_arguments(p) -> None:
 
 
 def _channels(args):
-    from yoyo.observer.identify.fit import Channel, check_hand_fixed
+    from yoyo.observer.identify import Channel, check_hand_fixed
     from yoyo.tools.logs.csv_logs import LogError, read_force_log, read_mocap_log
 
     channels, force = [], None
@@ -83,7 +86,7 @@ def _channels(args):
 
 
 def _release(args, channels, force):
-    from yoyo.observer.identify.fit import RELEASE_GUARD, detect_release
+    from yoyo.observer.identify import RELEASE_GUARD, detect_release
 
     t_first = min(float(c.t[0]) for c in channels)
     t_last = max(float(c.t[-1]) for c in channels)
@@ -100,25 +103,28 @@ def _release(args, channels, force):
     return t_first, "first sample", False
 
 
+def _message(exc) -> str:
+    """An :class:`~yoyo.observer.identify.IdentifyError`'s message, naming the option."""
+    return f"{FLAGS.get(exc.argument, exc.argument)}: {exc.reason}"
+
+
 def _names(args, problem):
-    from yoyo.observer.identify.fit import PARAMETERS, identifiable_default
+    from yoyo.observer.identify import IdentifyError, check_names, identifiable_default
 
     if not args.fit:
         return identifiable_default(problem)
     names = [n.strip() for n in args.fit.split(",") if n.strip()]
-    for n in names:
-        if n not in PARAMETERS:
-            raise UsageError(f"--fit: unknown parameter {n!r}, allowed {', '.join(PARAMETERS)}")
+    try:
+        check_names(problem, names)
+    except IdentifyError as exc:
+        raise UsageError(_message(exc)) from None
     if len(set(names)) != len(names) or not names:
         raise UsageError(f"--fit {args.fit!r}: give each parameter once, comma-separated")
-    if "m" in names and problem.channel("force") is None:
-        raise UsageError("--fit: m cannot be identified from the yo-yo's motion alone (only J/m and "
-                         "e/m show in it): add a --force log or leave m out")
     return names
 
 
 def _profiles(args, problem, res) -> dict:
-    from yoyo.observer.identify.fit import profile_interval
+    from yoyo.observer.identify import profile_interval
 
     if args.profile == "none":
         return {}
@@ -160,7 +166,7 @@ def _fmt(v: float) -> str:
 
 
 def print_table(res, release) -> None:
-    from yoyo.observer.identify.fit import UNITS
+    from yoyo.observer.identify import UNITS
 
     print(f"identified from {', '.join(f'{k} ({n} samples)' for k, n in res.n_samples.items())}; "
           f"release t0 = {release['t0']:.6g} s ({release['source']})")
@@ -192,7 +198,7 @@ def overlay_yaml(res, sources: str) -> str:
     """The config overlay: ``model.params`` of the identified physical parameters."""
     import yaml
 
-    from yoyo.observer.identify.fit import PHYSICAL
+    from yoyo.observer.identify import PHYSICAL
 
     params = {n: float(v) for n, v in zip(res.names, res.value) if n in PHYSICAL and res.identifiable[n]}
     head = (f"# yoyo identify: parameters identified from {sources}\n"
@@ -230,8 +236,22 @@ def figure_png(problem, res, initial_pred, fitted_pred) -> bytes:
     return buf.getvalue()
 
 
+def _params(res) -> dict:
+    """The JSON's ``params``: per fitted parameter its estimate, interval, flag, unit, guess."""
+    from yoyo.observer.identify import UNITS
+
+    params = {}
+    for k, n in enumerate(res.names):
+        v, s = float(res.value[k]), float(res.std[k])
+        params[n] = {"value": v, "std": s, "ci95": [float(res.ci95[k][0]), float(res.ci95[k][1])],
+                     "rel_std": None if n == "t0" else s / abs(v), "identifiable": res.identifiable[n],
+                     "flag": res.flags[n], "unit": UNITS[n], "initial": float(res.initial[n]),
+                     "initial_from": res.initial_notes[n], "ci95_method": res.ci95_method[n]}
+    return params
+
+
 def run(args, cfg: Config) -> dict:
-    from yoyo.observer.identify.fit import UNITS, Problem, fit, predict
+    from yoyo.observer.identify import IdentifyError, Problem, fit, predict
 
     if not args.mocap and not args.force:
         raise UsageError("give --mocap FILE and/or --force FILE (CSV with a header row, SI units)")
@@ -247,20 +267,16 @@ def run(args, cfg: Config) -> dict:
     names = _names(args, problem)
     try:
         res = fit(problem, names, loss=args.loss, optimizer=args.optimizer)
+    except IdentifyError as exc:
+        raise UsageError(_message(exc)) from None
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    problem = res.problem                      # as fitted: the samples left out, the string mode held
     release = {"t0": float(res.values().get("t0", t0)), "source": source, "hold": hold}
     profiles = _profiles(args, problem, res)
     print_table(res, release)
-    params = {}
-    for k, n in enumerate(res.names):
-        v, s = float(res.value[k]), float(res.std[k])
-        params[n] = {"value": v, "std": s, "ci95": [float(res.ci95[k][0]), float(res.ci95[k][1])],
-                     "rel_std": None if n == "t0" else s / abs(v), "identifiable": res.identifiable[n],
-                     "flag": res.flags[n], "unit": UNITS[n], "initial": float(res.initial[n]),
-                     "initial_from": res.initial_notes[n], "ci95_method": res.ci95_method[n]}
     result = {
-        "params": params,
+        "params": _params(res),
         "fixed": {k: float(v) for k, v in res.fixed.items()},
         "correlation": {"order": list(res.names), "matrix": np.nan_to_num(res.correlation).tolist()},
         "residual_rms": res.residual_rms,

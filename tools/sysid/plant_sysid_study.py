@@ -70,7 +70,10 @@ def _calibrate(out: Path, tag: str, mocap, force, fit: list[str], extra=()) -> d
 
 def identifiability(out: Path, duration: float = 6.0) -> None:
     from yoyo.config import load_config
-    from yoyo.tools.sysid.plant_sysid import EFFECT_KEYS, YOYO_KEYS, _Problem, identifiability, read_recording
+    from yoyo.tools.sysid.plant_keys import EFFECT_KEYS, YOYO_KEYS
+    from yoyo.tools.sysid.plant_recording import recording_from_logs
+    from yoyo.tools.sysid.plant_sysid import jacobian_identifiability
+    from yoyo.tools.sysid.sysid_problem import SysidProblem
 
     cfg = load_config(None, [])
     m, f = record(out, "ident", duration, 0.5, 0, {})
@@ -79,14 +82,14 @@ def identifiability(out: Path, duration: float = 6.0) -> None:
     print("relative std (1 sigma) of each key: fitted alone | all 11 effects + t0 fitted together")
     rows = {}
     for label, mo, fo in (("force+mocap", m, f), ("force", None, f), ("mocap", m, None)):
-        rec = read_recording(mo, fo)
+        rec = recording_from_logs(mo, fo)
         ks = [k for k in keys if not (k == "yoyo.m" and fo is None)]
-        prob = _Problem(cfg, rec, ks, None)
+        prob = SysidProblem(cfg, rec, ks, None)
         J = prob.jacobian(prob.params.as_vector())
         names = ks + ["t0"]
-        alone = identifiability(J, names)["std_alone"]
+        alone = jacobian_identifiability(J, names)["std_alone"]
         eff = [names.index(k) for k in EFFECT_KEYS] + [len(names) - 1]
-        joint = identifiability(J[:, eff], [names[i] for i in eff])
+        joint = jacobian_identifiability(J[:, eff], [names[i] for i in eff])
         rows[label] = ({n: float(alone[i]) for i, n in enumerate(names)},
                        {names[i]: float(joint["std"][j]) for j, i in enumerate(eff)},
                        joint["singular_values"])
@@ -159,7 +162,7 @@ def holdout(out: Path) -> None:
 
 def cost(out: Path, repeats: int = 3) -> None:
     from yoyo.config import load_config
-    from yoyo.tools.sysid.plant_sysid import run
+    from yoyo.tools.sysid.sysid_problem import run
 
     fit = list(CHANGED)
     m, f = record(out, "cost", DURATION, HOLD, 3, CHANGED)
