@@ -43,8 +43,8 @@ A force step of the hand itself (a servo release) puts a short spike into the te
 merge with a pulse or be taken for one; the shipped controller (``control.law=shaped``) avoids
 such steps by fading its push out from :attr:`BottomDetector.onset` (the measured pulse has risen
 above ``threshold``, known in real time before the peak); the robot also subtracts the hand's
-own m ÿ_t before detection (:mod:`yoyo.observer.measurement`). The README ("Observer and
-detector") has the measurements behind these choices.
+own m ÿ_t before detection (:mod:`yoyo.observer.measurement`). docs/controller.md ("The detector")
+has the measurements behind these choices.
 """
 
 from __future__ import annotations
@@ -128,19 +128,10 @@ class BottomDetector:
             Measured string force [N].
         """
         if self._median:
-            f1, f2 = self._f1, self._f2
-            self._f2, self._f1 = f1, f
-            t_mid, self._t1 = self._t1, t
-            if f2 is None:
-                if f1 is None:
-                    return None
-                # two samples seen: nothing to take a median of yet
+            m = self._median3(t, f)
+            if m is None:
                 return None
-            # median of (f2, f1, f), attributed to the middle sample's time
-            if f2 > f1:
-                f2, f1 = f1, f2
-            v = f1 if f >= f1 else (f if f > f2 else f2)
-            t = t_mid
+            t, v = m
         else:
             v = f
         b = self.baseline
@@ -152,19 +143,41 @@ class BottomDetector:
         self._prev_t = t
         x = v - b
         if not self._open:
-            if x > self._rel and t >= self._quiet_until:
-                self._open = True
-                self._t_open = t
-                self._above = dt if x > self._thr else 0.0
-                self._below_since = None
-                self._ts = [t]
-                self._fs = [v]
-            else:
-                # baseline: exponential average, updated only between pulses
-                a = dt / self.cfg.baseline_tau
-                self.baseline = b + (a if a < 1.0 else 1.0) * x
+            self._between_pulses(t, v, x, dt, b)
             return None
-        # a pulse is open
+        return self._in_pulse(t, v, x, dt, b)
+
+    def _median3(self, t: float, f: float) -> tuple[float, float] | None:
+        """(time of the middle sample [s], median of the last three samples [N]) after taking in
+        (t, f); None while fewer than three samples have come."""
+        f1, f2 = self._f1, self._f2
+        self._f2, self._f1 = f1, f
+        t_mid, self._t1 = self._t1, t
+        if f2 is None:
+            return None
+        if f2 > f1:
+            f2, f1 = f1, f2
+        return t_mid, (f1 if f >= f1 else (f if f > f2 else f2))
+
+    def _between_pulses(self, t: float, v: float, x: float, dt: float, b: float) -> None:
+        """No pulse open: open one when ``x = v - b`` exceeds ``release`` after the refractory
+        time, else move the baseline towards v (exponential average, time constant
+        ``baseline_tau``)."""
+        if x > self._rel and t >= self._quiet_until:
+            self._open = True
+            self._t_open = t
+            self._above = dt if x > self._thr else 0.0
+            self._below_since = None
+            self._ts = [t]
+            self._fs = [v]
+        else:
+            a = dt / self.cfg.baseline_tau
+            self.baseline = b + (a if a < 1.0 else 1.0) * x
+
+    def _in_pulse(self, t: float, v: float, x: float, dt: float, b: float) -> dict | None:
+        """A pulse is open: store the sample; close the pulse after ``end_hold`` below
+        ``release`` (an event if it was above ``threshold`` for ``min_width``), or drop it as a
+        baseline step when it lasts longer than ``max_width``."""
         self._ts.append(t)
         self._fs.append(v)
         if x > self._thr:

@@ -99,9 +99,6 @@ class AnalyticPlant:
     def hand_position(self) -> float:
         return self.x[3]
 
-    def hand_velocity(self) -> float:
-        return self.x[7]
-
     def centre(self) -> np.ndarray:
         cx, cy = self.model.centre_position(self.x)
         return np.array([cx, 0.0, cy])

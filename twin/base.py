@@ -102,9 +102,6 @@ class Plant(Protocol):
     def hand_position(self) -> float:
         """True hand height y_t [m]."""
 
-    def hand_velocity(self) -> float:
-        """True hand vertical velocity [m/s]."""
-
     def centre(self) -> np.ndarray:
         """Yo-yo centre (x, y, z) in the world [m]."""
 

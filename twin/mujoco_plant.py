@@ -66,6 +66,34 @@ def _route_warnings() -> None:
         _handler_installed = True
 
 
+def _steps_clear_of_events(th0: float, thd0: float, ev: tuple[float, float, float], remaining: int,
+                           dt: float) -> int:
+    """How many of the ``remaining`` steps of ``dt`` [s] may go in one ``mj_step`` call from θ0
+    [rad] at θ̇0 [rad/s] without reaching an event angle of ``ev`` (at least 1).
+
+    Half the distance to the next event angle ahead at the current rate, and the distance
+    reachable from rest at 100 rad/s^2, which bounds θ̈ here; with no event angle ahead, θ̇ may
+    still reverse (an apex) and bring one back: the time to stop at 100 rad/s^2 plus the time
+    to come back to the nearest event angle (the first alone bounds it when it is longer than
+    what is left to step)."""
+    e0, e1, e2 = ev
+    if thd0 >= 0.0:
+        dist = e0 - th0 if th0 < e0 else (e1 - th0 if th0 < e1 else (e2 - th0 if th0 < e2 else -1.0))
+    else:
+        dist = th0 - e2 if th0 > e2 else (th0 - e1 if th0 > e1 else (th0 - e0 if th0 > e0 else -1.0))
+    if dist < 0.0:
+        stop = (thd0 if thd0 > 0.0 else -thd0) * 0.01
+        if stop >= remaining * dt:
+            return remaining
+        back = min(abs(th0 - e0), abs(th0 - e1), abs(th0 - e2))
+        k = int((stop + math.sqrt(back * 0.01)) / dt)
+    else:
+        a = 0.5 * dist / (abs(thd0) * dt + 1e-300)
+        b = math.sqrt(dist * 0.01) / dt
+        k = int(a if a < b else b)
+    return 1 if k < 1 else (remaining if k > remaining else k)
+
+
 class MujocoPlant:
     """The MuJoCo yo-yo.
 
@@ -96,7 +124,7 @@ class MujocoPlant:
         self._f_enter = math.sqrt((y.J + y.m * (y.r ** 2 + self._k ** 2)) / (y.J + y.m * y.r ** 2))
         jq = {m.joint(i).name: int(m.jnt_qposadr[i]) for i in range(m.njnt)}
         jv = {m.joint(i).name: int(m.jnt_dofadr[i]) for i in range(m.njnt)}
-        self._qadr, self._vadr = jq, jv
+        self._qadr = jq
         self._q_spin, self._q_pivot = jq["spin"], jq["pivot"]
         self._q_len, self._q_lever = jq["length"], jq["lever"]
         self._v_spin, self._v_pivot = jv["spin"], jv["pivot"]
@@ -113,7 +141,6 @@ class MujocoPlant:
         self._u_force = m.actuator("hand_force").id if self.enabled.hand_free else None
         self._ff = (y.m + y.m_t) * y.g if cfg.hand.feedforward else 0.0
         self._s_force = m.sensor_adr[m.sensor("string_force").id]
-        self._s_len = m.sensor_adr[m.sensor("string_length").id]
         self._site_top = m.site("string_top").id
         self._site_end = m.site("string_end").id
         self._site_centre = m.site("yoyo_centre").id
@@ -283,29 +310,7 @@ class MujocoPlant:
         while remaining > 0:
             th0 = q.item(qs) + q.item(qp)          # .item(): Python floats, cheaper arithmetic
             thd0 = v.item(vs) + v.item(vp)
-            # steps that cannot reach an event angle (half the distance at the current rate,
-            # and the distance reachable from rest at 100 rad/s^2, which bounds θ̈ here)
-            e0, e1, e2 = ev
-            if thd0 >= 0.0:
-                dist = e0 - th0 if th0 < e0 else (e1 - th0 if th0 < e1 else (e2 - th0 if th0 < e2 else -1.0))
-            else:
-                dist = th0 - e2 if th0 > e2 else (th0 - e1 if th0 > e1 else (th0 - e0 if th0 > e0 else -1.0))
-            if dist < 0.0:
-                # no event ahead, but θ̇ may reverse (an apex) and bring one back: the time to
-                # stop at 100 rad/s^2 plus the time to come back to the nearest event angle
-                # (the first alone bounds it when it is longer than what is left to step)
-                stop = (thd0 if thd0 > 0.0 else -thd0) * 0.01
-                if stop >= remaining * dt:
-                    k = remaining
-                else:
-                    back = min(abs(th0 - e0), abs(th0 - e1), abs(th0 - e2))
-                    k = int((stop + math.sqrt(back * 0.01)) / dt)
-                    k = 1 if k < 1 else (remaining if k > remaining else k)
-            else:
-                a = 0.5 * dist / (abs(thd0) * dt + 1e-300)
-                b = math.sqrt(dist * 0.01) / dt
-                k = int(a if a < b else b)
-                k = 1 if k < 1 else (remaining if k > remaining else k)
+            k = _steps_clear_of_events(th0, thd0, ev, remaining, dt)
             lever = q.item(q_lever)
             ctrl[u_fric] = lever                 # spin friction -e R(θ) θ̇: ctrl = R
             if twist:
@@ -393,14 +398,6 @@ class MujocoPlant:
         """Unwound string length L(θ) [m] (without the elastic stretch)."""
         return float(self._qpos[self._q_len])
 
-    def lever_arm(self) -> float:
-        """Lever arm R(θ) [m]."""
-        return float(self._qpos[self._q_lever])
-
-    def string_length(self) -> float:
-        """Length of the string tendon, hand to where it leaves the axle [m] (tendon sensor)."""
-        return float(self._sensordata[self._s_len])
-
     def tension(self) -> float:
         """True string tension at the hand [N]: the force sensor's component along the string.
 
@@ -413,10 +410,6 @@ class MujocoPlant:
         if self._q_hand is not None:
             return self._hand_y0 + self._qpos.item(self._q_hand)
         return self._hand_y0
-
-    def hand_velocity(self) -> float:
-        """Hand vertical velocity [m/s]."""
-        return float(self._qvel[self._vadr["hand_y"]]) if self.enabled.hand_free else 0.0
 
     def centre(self) -> np.ndarray:
         """Yo-yo centre (on the spin axis) in the world, (x, y_side, z_up) [m]."""

@@ -225,14 +225,14 @@ class YoyoModel:
                           + ([3] if self.hand_mode == "force" else []))
         self.u_y = 0.0      # controller's pull beyond holding [N] (force mode only)
         p = params
-        self._ff = (p.m + p.m_t) * p.g if hand.feedforward else 0.0
+        self.feedforward = (p.m + p.m_t) * p.g if hand.feedforward else 0.0  # servo gravity term [N]
 
     # -- inputs ---------------------------------------------------------------------------------
 
     def hand_force(self, y_t: float, y_t_dot: float) -> float:
         """Total vertical force on the hand slide [N]: holding servo plus the control pull."""
         h = self.hand
-        return self._ff + h.kp * (h.y0 - y_t) - h.kd * y_t_dot + self.u_y
+        return self.feedforward + h.kp * (h.y0 - y_t) - h.kd * y_t_dot + self.u_y
 
     # -- dynamics -------------------------------------------------------------------------------
 
@@ -302,7 +302,7 @@ class YoyoModel:
         V = p.m * p.g * yc + p.m_t * p.g * x[3]
         if self.hand_mode == "force":
             h = self.hand
-            V += 0.5 * h.kp * (x[3] - h.y0) ** 2 - self._ff * x[3]
+            V += 0.5 * h.kp * (x[3] - h.y0) ** 2 - self.feedforward * x[3]
         return T + V
 
     def spin_energy(self, x) -> float:

@@ -42,10 +42,6 @@ class Trajectory:
     status: str = "ok"
     reason: str = ""
 
-    def events_dict(self) -> dict:
-        return {"status": self.status, "reason": self.reason,
-                "bottoms": self.bottoms, "apexes": self.apexes}
-
 
 def default_method(model: YoyoModel) -> str:
     """'rk4' where the model is not stiff, 'Radau' with θ_s free (see module doc)."""

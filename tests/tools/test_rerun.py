@@ -17,7 +17,8 @@ import pytest
 
 from yoyo.config import load_config
 from yoyo.tools.cli.main import main
-from yoyo.tools.viewer.rerun_logger import RATE_3D, RATE_SERIES, planar_centre, read_recording, scalar_series
+from yoyo.tools.viewer.rerun_logger import RATE_3D, RATE_SERIES, planar_centre
+from yoyo.tools.viewer.rerun_reader import read_recording, scalar_series
 
 DURATION = 3.0
 

@@ -88,7 +88,7 @@ def test_elastic_string_stretches_and_goes_slack():
     p.step(400)
     assert p.stretch() == pytest.approx(p.tension() / 500.0, rel=0.05)
     # a sudden upward kick of the yo-yo makes the string slack (stretch < 0, no tension)
-    p.data.qvel[p._vadr["stretch"]] = -3.0
+    p.data.qvel[p.model.jnt_dofadr[p.model.joint("stretch").id]] = -3.0
     p.step(4)
     assert p.stretch() < 0.0 and abs(p.tension()) < 1e-3
 

@@ -28,7 +28,7 @@ def bench_identify(cfg: Config, repeat: int = 3) -> dict:
     from yoyo.observer import identify as idf
     from yoyo.observer.analytic.compiled import simulate_fast, warm_up
     from yoyo.observer.analytic.dynamics import YoyoModel
-    from yoyo.tools.bench.bench_plant import best_interleaved
+    from yoyo.tools.bench.registry import best_interleaved
 
     warm_up()
     model = replace(cfg.model, theta_s="held")

@@ -20,8 +20,7 @@ DURATION = 5.0
 def bench_closed_loop(cfg: Config, repeat: int = 3) -> dict:
     from yoyo.control.loop import ClosedLoop, control_substeps, make_plant
     from yoyo.observer.ilo.luenberger import ImpulsiveLuenbergerObserver
-    from yoyo.tools.bench.bench_plant import best_interleaved
-    from yoyo.tools.bench.registry import best_of
+    from yoyo.tools.bench.registry import best_interleaved, best_of
 
     # the loop's per-tick cost: the self-calibration is a one-off before a run (a 6.5 s drop
     # and a fit), timed on its own below

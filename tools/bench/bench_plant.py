@@ -10,28 +10,13 @@ after the first boundary, which does not change its cost).
 
 from __future__ import annotations
 
-import time
-
 import mujoco
 
 from yoyo.config import Config
+from yoyo.tools.bench.registry import best_interleaved
 from yoyo.twin.mujoco_plant import MujocoPlant
 
-__all__ = ["bench_plant", "best_interleaved"]
-
-
-def best_interleaved(fa, fb, repeat: int) -> tuple[float, float]:
-    """Best wall time of each of two loops, run alternately (a slow spell of this shared
-    machine then hits both alike). Shared by every side-by-side ratio of ``yoyo bench``."""
-    ta = tb = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fa()
-        ta = min(ta, time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        fb()
-        tb = min(tb, time.perf_counter() - t0)
-    return ta, tb
+__all__ = ["bench_plant"]
 
 
 def bench_plant(cfg: Config, repeat: int = 3, duration: float = 5.0) -> dict:

@@ -332,13 +332,26 @@ def write_report(store, out: str | os.PathLike, worst: int = 10) -> dict:
     ``S_error``, ``rho_success``, ``rho_error``; sorted by influence), ``worst`` (rows with the
     replay command).
     """
-    from scipy.stats import spearmanr
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t = _load(store)
-    meta, rows, fs = t["meta"], t["rows"], t["factors"]
-    directory = str(store.directory)
+    o = _outcomes(t, store)
+    sens = _sensitivity(t["factors"], o)
+    plots, heat_what = _write_plots(t, o, sens, out)
+    worst_rows, failed = _worst(t, o, str(store.directory), worst)
+    md = _markdown(t["meta"], str(store.directory), o["summary"], sens, plots, heat_what, worst_rows,
+                   failed, o["n_bins"])
+    _atomic_write(out / "report.md", md.encode())
+    _print_summary(t["meta"], o["summary"], sens)
+    return {"report": str(out / "report.md"), "plots": plots, "summary": o["summary"],
+            "sensitivity": sens, "worst": worst_rows, "failed": failed}
+
+
+def _outcomes(t: dict, store) -> dict:
+    """Per scenario: ``status``, ``finished`` (ok, lost or plant-error), ``success`` (ok),
+    ``err``, ``bias`` (rms and mean relative θ̇ error, NaN when none) and ``has_err``; the run
+    ``duration`` [s], the ``summary`` of the result and ``n`` (finished), ``n_bins``."""
+    rows, meta = t["rows"], t["meta"]
     status = np.array([r["status"] or "" for r in rows])
     finished = np.isin(status, ["ok", "lost", "plant-error"])
     n = int(finished.sum())
@@ -347,7 +360,6 @@ def write_report(store, out: str | os.PathLike, worst: int = 10) -> dict:
                     for r in rows])
     bias = np.array([np.nan if r["theta_dot_error_bias"] is None else r["theta_dot_error_bias"]
                      for r in rows])
-    duration = float(meta["spec"]["duration"])
     counts = store.counts()
     k = int(success[finished].sum())
     rate_ci = wilson(k, n) if n else (None, None)
@@ -356,8 +368,18 @@ def write_report(store, out: str | os.PathLike, worst: int = 10) -> dict:
                "success_rate_ci95": list(rate_ci),
                "error_rms_percentiles": ({p: float(np.percentile(err[has_err], p))
                                           for p in (50, 90, 100)} if has_err.any() else {})}
-    n_bins = int(max(2, min(MAX_BINS, n // 3 if n else 2)))
+    return {"status": status, "finished": finished, "n": n, "success": success, "err": err,
+            "bias": bias, "has_err": has_err, "duration": float(meta["spec"]["duration"]),
+            "summary": summary, "n_bins": int(max(2, min(MAX_BINS, n // 3 if n else 2)))}
 
+
+def _sensitivity(fs: list[_Factor], o: dict) -> list[dict]:
+    """Per factor: the first-order indices and Spearman correlations of success and of log10
+    of the error (see the module docstring), most influential first."""
+    from scipy.stats import spearmanr
+
+    finished, success, has_err, err = o["finished"], o["success"], o["has_err"], o["err"]
+    n, n_bins = o["n"], o["n_bins"]
     sens = []
     for f in fs:
         s_ok = s_err = r_ok = r_err = None
@@ -376,8 +398,15 @@ def write_report(store, out: str | os.PathLike, worst: int = 10) -> dict:
                      "S_error": s_err, "rho_success": r_ok, "rho_error": r_err})
     order = sorted(range(len(fs)), key=lambda i: (-(sens[i]["S_success"] or 0.0),
                                                   -(sens[i]["S_error"] or 0.0)))
-    sens = [sens[i] for i in order]
+    return [sens[i] for i in order]
 
+
+def _write_plots(t: dict, o: dict, sens: list[dict], out: Path) -> tuple[dict, str | None]:
+    """Write the PNG plots there is data for into ``out``: ({key: file name}, what the heatmap
+    shows: 'success', 'error' or None)."""
+    fs = t["factors"]
+    finished, success, has_err, err = o["finished"], o["success"], o["has_err"], o["err"]
+    n, n_bins, duration = o["n"], o["n_bins"], o["duration"]
     plots = {}
     if n and fs:
         _plot_success(t, finished, success, n_bins, out / "success_vs_factors.png")
@@ -399,15 +428,20 @@ def write_report(store, out: str | os.PathLike, worst: int = 10) -> dict:
         _plot_heatmap(pair[0], pair[1], mask, z, heat_what, out / "heatmap.png")
         plots["heatmap"] = "heatmap.png"
     if has_err.any():
-        _plot_errors(success, err, bias, out / "error_distribution.png")
+        _plot_errors(success, err, o["bias"], out / "error_distribution.png")
         plots["error_distribution"] = "error_distribution.png"
     if n:
         t_end = np.array([duration if s == "ok" else (r["t_loss"] or 0.0)
-                          for s, r in zip(status, rows)])[finished]
+                          for s, r in zip(o["status"], t["rows"])])[finished]
         _plot_survival(t_end, duration, out / "survival.png")
         plots["survival"] = "survival.png"
+    return plots, heat_what
 
-    # worst: lost earliest first, then the largest errors; failed ones apart
+
+def _worst(t: dict, o: dict, directory: str, worst: int) -> tuple[list[dict], list[dict]]:
+    """(the ``worst`` finished scenarios: lost earliest first, then the largest errors; the
+    failed ones), each with its replay command."""
+    rows, finished, success, err = t["rows"], o["finished"], o["success"], o["err"]
     ranked = sorted((i for i in range(len(rows)) if finished[i]),
                     key=lambda i: (success[i], rows[i]["t_loss"] if not success[i] else 0.0,
                                    -(err[i] if np.isfinite(err[i]) else -1.0)))
@@ -422,12 +456,7 @@ def write_report(store, out: str | os.PathLike, worst: int = 10) -> dict:
     failed = [{"id": r["id"], "reason": r["reason"],
                "replay": f"yoyo campaign replay {directory} {r['id']}"}
               for r in rows if r["status"] == "failed"]
-
-    md = _markdown(meta, directory, summary, sens, plots, heat_what, worst_rows, failed, n_bins)
-    _atomic_write(out / "report.md", md.encode())
-    _print_summary(meta, summary, sens)
-    return {"report": str(out / "report.md"), "plots": plots, "summary": summary,
-            "sensitivity": sens, "worst": worst_rows, "failed": failed}
+    return worst_rows, failed
 
 
 def _print_summary(meta: dict, summary: dict, sens: list[dict]) -> None:
@@ -447,6 +476,14 @@ def _print_summary(meta: dict, summary: dict, sens: list[dict]) -> None:
 
 
 def _markdown(meta, directory, summary, sens, plots, heat_what, worst_rows, failed, n_bins) -> str:
+    """The text of ``report.md``."""
+    L = (_md_outcome(meta, directory, summary) + _md_sensitivity(sens, n_bins)
+         + _md_plots(plots, heat_what) + _md_worst(worst_rows, failed))
+    return "\n".join(L)
+
+
+def _md_outcome(meta: dict, directory: str, summary: dict) -> list[str]:
+    """Lines of the title, the campaign's facts and the outcome section."""
     spec = meta["spec"]
     lo, hi = summary["success_rate_ci95"]
     rate = summary["success_rate"]
@@ -467,22 +504,32 @@ def _markdown(meta, directory, summary, sens, plots, heat_what, worst_rows, fail
         p = summary["error_rms_percentiles"]
         L += [f"rms relative θ̇ estimation error after the 3rd bottom: median {p[50]:.2%}, "
               f"90th percentile {p[90]:.2%}, max {p[100]:.2%}.", ""]
-    L += ["## Sensitivity", "",
-          "First-order variance-based index S of each factor, estimated from the Latin-hypercube "
-          f"sample by the correlation ratio over {n_bins} equal-count bins (each value of a grid "
-          "factor is a bin) and corrected for its value under no effect, so 0 is \"no "
-          "detectable effect\" and 1 \"explains all the variance\"; for success (0/1) and for "
-          "log10 of the rms θ̇ error. ρ: Spearman rank correlation (the direction of a monotone "
-          "effect; near 0 with a large S means a non-monotone effect, e.g. breaking on both "
-          "sides of the true value).", "",
-          "| factor | values | S success | S error | ρ success | ρ error |",
-          "|---|---|---|---|---|---|"]
+    return L
+
+
+def _md_sensitivity(sens: list[dict], n_bins: int) -> list[str]:
+    """Lines of the sensitivity section: what S and ρ are, and the table."""
+    L = ["## Sensitivity", "",
+         "First-order variance-based index S of each factor, estimated from the Latin-hypercube "
+         f"sample by the correlation ratio over {n_bins} equal-count bins (each value of a grid "
+         "factor is a bin) and corrected for its value under no effect, so 0 is \"no "
+         "detectable effect\" and 1 \"explains all the variance\"; for success (0/1) and for "
+         "log10 of the rms θ̇ error. ρ: Spearman rank correlation (the direction of a monotone "
+         "effect; near 0 with a large S means a non-monotone effect, e.g. breaking on both "
+         "sides of the true value).", "",
+         "| factor | values | S success | S error | ρ success | ρ error |",
+         "|---|---|---|---|---|---|"]
     for s in sens:
         vals = f"{s['kind']} {json.dumps(s['args'])}"
         L.append(f"| `{s['factor']}` | {vals} | {_fmt(s['S_success'], '.3f')} | "
                  f"{_fmt(s['S_error'], '.3f')} | {_fmt(s['rho_success'], '+.2f')} | "
                  f"{_fmt(s['rho_error'], '+.2f')} |")
     L.append("")
+    return L
+
+
+def _md_plots(plots: dict, heat_what: str | None) -> list[str]:
+    """Lines of the plots section: each plot with its caption."""
     captions = {
         "success_vs_factors": "Success rate per factor bin (95 % Wilson interval; the number "
                               "above each point is the count of scenarios in its bin).",
@@ -496,13 +543,18 @@ def _markdown(meta, directory, summary, sens, plots, heat_what, worst_rows, fail
         "survival": "Fraction of scenarios still holding the trick against time (a lost run "
                     "counts as lost at its last detected bottom).",
     }
-    L += ["## Plots", ""]
+    L = ["## Plots", ""]
     for key, fname in plots.items():
         L += [f"![{key}]({fname})", "", captions[key], ""]
-    L += ["## Worst scenarios", "",
-          "Lost earliest first, then the largest θ̇ errors. Replay one with its Rerun recording "
-          "(real vs virtual) with the command beside it.", "",
-          "| id | status | t_loss [s] | rms θ̇ error | factors | replay |", "|---|---|---|---|---|---|"]
+    return L
+
+
+def _md_worst(worst_rows: list[dict], failed: list[dict]) -> list[str]:
+    """Lines of the worst-scenarios table and of the failed scenarios."""
+    L = ["## Worst scenarios", "",
+         "Lost earliest first, then the largest θ̇ errors. Replay one with its Rerun recording "
+         "(real vs virtual) with the command beside it.", "",
+         "| id | status | t_loss [s] | rms θ̇ error | factors | replay |", "|---|---|---|---|---|---|"]
     for w in worst_rows:
         fac = ", ".join(f"{k}={_value_text(v)}" for k, v in w["overrides"].items())
         L.append(f"| `{w['id']}` | {w['status']} | {_fmt(w['t_loss'], '.2f')} | "
@@ -512,4 +564,4 @@ def _markdown(meta, directory, summary, sens, plots, heat_what, worst_rows, fail
         L += ["## Failed scenarios (the code raised)", ""]
         L += [f"- `{f['id']}`: {f['reason']} — `{f['replay']}`" for f in failed]
         L.append("")
-    return "\n".join(L)
+    return L

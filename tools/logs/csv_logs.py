@@ -47,9 +47,28 @@ class LogError(ValueError):
 
 def _read(path: str | os.PathLike, columns: tuple[tuple[str, ...], tuple[str, ...]],
           what: str) -> dict[str, np.ndarray]:
+    """The columns of ``columns`` (required, optional) present in the log at ``path``, checked;
+    ``what`` names the log in the messages (the option it came from)."""
     required, optional = columns
     allowed = f"required {', '.join(required)}; optional {', '.join(optional)}"
     name = f"{what} {path}"
+    rows = _rows(_text(path, name, allowed))
+    if not rows:
+        raise LogError(f"{name}: empty file; expected a header row with columns {allowed}")
+    header_line, header = rows[0]
+    _check_header(name, header_line, header, required, allowed)
+    data = rows[1:]
+    if not data:
+        raise LogError(f"{name}: header only, no samples (need at least {MIN_SAMPLES} rows)")
+    if len(data) < MIN_SAMPLES:
+        raise LogError(f"{name}: only {len(data)} samples, need at least {MIN_SAMPLES}")
+    out = _values(name, header, data, [c for c in required + optional if c in header])
+    _check_times(name, out["t"], data)
+    return out
+
+
+def _text(path: str | os.PathLike, name: str, allowed: str) -> str:
+    """The file's text (UTF-8, a BOM dropped); LogError if unreadable, binary or not UTF-8."""
     try:
         raw = Path(path).read_bytes()
     except OSError as exc:
@@ -58,18 +77,25 @@ def _read(path: str | os.PathLike, columns: tuple[tuple[str, ...], tuple[str, ..
         raise LogError(f"{name}: not a CSV text file (binary content); expected a header row "
                        f"with columns {allowed}")
     try:
-        text = raw.decode("utf-8-sig")
+        return raw.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise LogError(f"{name}: not a CSV text file (not UTF-8); expected a header row with "
                        f"columns {allowed}") from None
+
+
+def _rows(text: str) -> list[tuple[int, list[str]]]:
+    """(line number, stripped fields) of every CSV row that is not blank or a ``#`` comment."""
     rows = []
     for lineno, row in enumerate(csv.reader(io.StringIO(text, newline="")), start=1):
         if not row or all(not f.strip() for f in row) or row[0].lstrip().startswith("#"):
             continue
         rows.append((lineno, [f.strip() for f in row]))
-    if not rows:
-        raise LogError(f"{name}: empty file; expected a header row with columns {allowed}")
-    header_line, header = rows[0]
+    return rows
+
+
+def _check_header(name: str, header_line: int, header: list[str], required: tuple[str, ...],
+                  allowed: str) -> None:
+    """LogError for a duplicate column, or a required one missing (or no commas at all)."""
     if len(set(header)) != len(header):
         dup = sorted({h for h in header if header.count(h) > 1})
         raise LogError(f"{name}: line {header_line}: duplicate column {dup[0]!r} in the header")
@@ -80,12 +106,12 @@ def _read(path: str | os.PathLike, columns: tuple[tuple[str, ...], tuple[str, ..
                            f"expected a header row with columns {allowed}")
         raise LogError(f"{name}: missing column {missing[0]!r} (header has "
                        f"{', '.join(repr(h[:20]) for h in header[:8])}); columns: {allowed}")
-    data = rows[1:]
-    if not data:
-        raise LogError(f"{name}: header only, no samples (need at least {MIN_SAMPLES} rows)")
-    if len(data) < MIN_SAMPLES:
-        raise LogError(f"{name}: only {len(data)} samples, need at least {MIN_SAMPLES}")
-    wanted = [c for c in required + optional if c in header]
+
+
+def _values(name: str, header: list[str], data: list[tuple[int, list[str]]],
+            wanted: list[str]) -> dict[str, np.ndarray]:
+    """Column name -> float64 array of the ``wanted`` columns; LogError for a row of the wrong
+    width or a field that is not a finite number."""
     index = {c: header.index(c) for c in wanted}
     out = {c: np.empty(len(data)) for c in wanted}
     for k, (lineno, row) in enumerate(data):
@@ -103,7 +129,11 @@ def _read(path: str | os.PathLike, columns: tuple[tuple[str, ...], tuple[str, ..
                 raise LogError(f"{name}: line {lineno}, column {c!r}: {field!r} is not allowed "
                                f"(finite numbers only: no NaN or inf)")
             out[c][k] = v
-    t = out["t"]
+    return out
+
+
+def _check_times(name: str, t: np.ndarray, data: list[tuple[int, list[str]]]) -> None:
+    """LogError at the first time [s] that does not increase strictly."""
     dt = np.diff(t)
     bad = np.flatnonzero(dt <= 0.0)
     if bad.size:
@@ -112,7 +142,6 @@ def _read(path: str | os.PathLike, columns: tuple[tuple[str, ...], tuple[str, ..
         kind = "duplicate time" if dt[k - 1] == 0.0 else "time goes backwards:"
         raise LogError(f"{name}: line {lineno}: {kind} t = {float(t[k])!r} s after t = {float(t[k - 1])!r} s "
                        f"(times must increase strictly)")
-    return out
 
 
 def read_mocap_log(path: str | os.PathLike) -> dict[str, np.ndarray]:

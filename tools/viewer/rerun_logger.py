@@ -29,15 +29,14 @@ Cheap by construction: :meth:`RunLogger.tick` appends one tuple of floats per co
 (energies, V, errors, the virtual geometry) are computed vectorised at flush time. Styling and
 geometry are logged once, static.
 
-Sinks (flags in :mod:`yoyo.tools.viewer.rerun_sink`): a ``.rrd`` file always, plus a spawned or a running
-viewer, all through one ``RecordingStream.set_sinks`` with the blueprint as the default.
+Sinks (:func:`yoyo.tools.viewer.rerun_sink.open_recording`, with its flags): a ``.rrd`` file always,
+plus a spawned or a running viewer, all through one ``RecordingStream.set_sinks`` with
+:func:`blueprint` as the default. Reading a recording back: :mod:`yoyo.tools.viewer.rerun_reader`.
 """
 
 from __future__ import annotations
 
 import math
-import uuid
-from pathlib import Path
 
 import numpy as np
 import rerun as rr
@@ -45,9 +44,8 @@ import rerun.blueprint as rrb
 
 from yoyo.control.hooks import Hook
 
-__all__ = ["APP_ID", "TIMELINE", "RunLogger", "open_recording", "close_recording", "log_trajectory",
-           "log_plant_samples", "log_bottoms", "log_static_side", "planar_centre", "blueprint",
-           "read_recording", "scalar_series", "bench_rerun_logging"]
+__all__ = ["APP_ID", "TIMELINE", "TRACE_SECONDS", "RATE_3D", "RATE_SERIES", "RunLogger", "log_trajectory",
+           "log_plant_samples", "log_bottoms", "log_static_side", "planar_centre", "blueprint"]
 
 APP_ID = "yoyo_twin"
 TIMELINE = "sim_time"
@@ -73,37 +71,6 @@ _T, _TH, _THD, _PH, _TEN, _YT, _CX, _CY, _CZ, _F, _U = range(11)
 _VX = 11                              # the 8 virtual states follow
 _NBASE = _VX + 8
 _EFFECTS = ("twist_angle", "tilt_angle", "stretch", "swing_angle", "contact_count")
-
-
-# -- sinks ---------------------------------------------------------------------------------------
-
-def open_recording(args, command: str, real: bool = True, virtual: bool = True
-                   ) -> tuple[rr.RecordingStream | None, Path | None]:
-    """The recording stream for ``args`` (None when ``--no-rerun``) and the ``.rrd`` path."""
-    if getattr(args, "no_rerun", False):
-        return None, None
-    from yoyo.tools.viewer.rerun_sink import DEFAULT_URL, default_rrd_path
-
-    path = Path(args.rrd) if getattr(args, "rrd", None) else default_rrd_path(command)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4())
-    sinks: list = [rr.FileSink(str(path))]
-    url = getattr(args, "connect", None)
-    if getattr(args, "spawn", False):
-        rr.spawn(connect=False)
-        url = url or DEFAULT_URL
-    if url:
-        sinks.append(rr.GrpcSink(url))
-    rec.set_sinks(*sinks, default_blueprint=blueprint(real=real, virtual=virtual,
-                                                      camera=bool(getattr(args, "render", False))))
-    rec.send_recording_name(f"yoyo {command}")
-    return rec, path
-
-
-def close_recording(rec: rr.RecordingStream | None) -> None:
-    if rec is not None:
-        rec.flush()
-        rec.disconnect()
 
 
 # -- blueprint -------------------------------------------------------------------------------------
@@ -363,7 +330,7 @@ class RunLogger(Hook):
     Parameters
     ----------
     rec : rerun.RecordingStream
-        Where to log (see :func:`open_recording`).
+        Where to log (see :func:`yoyo.tools.viewer.rerun_sink.open_recording`).
     cfg : Config
         The run's config (true J for the real energy, model J for the virtual one).
     rate_3d : float
@@ -601,86 +568,3 @@ def event_text(r: dict, observer=None) -> str:
         s += (f"; E {_fmt(r.get('E'))} J, E_d {_fmt(r.get('E_d'))} J, V {_fmt(r['V'])} J², "
               f"alpha {_fmt(r.get('alpha'))}")
     return s
-
-
-# -- reading back ----------------------------------------------------------------------------------
-
-def read_recording(path) -> dict:
-    """Read a ``.rrd`` back with the SDK's reader: {entity path: {component: (times [s], values)}}.
-
-    Static components have times None. Values are Python lists per row (one batch per row).
-    """
-    out: dict[str, dict] = {}
-    for chunk in rr.chunk.RrdReader(str(path)).stream():
-        rb = chunk.to_record_batch()
-        ent = out.setdefault(chunk.entity_path, {})
-        names = rb.schema.names
-        times = None
-        if TIMELINE in names:
-            times = rb.column(TIMELINE).cast("int64").to_numpy() * 1e-9
-        for n in names:
-            if n.startswith("rerun.") or n in (TIMELINE, "log_time"):
-                continue
-            vals = rb.column(n).to_pylist()
-            old = ent.get(n)
-            if old is None or old[0] is None:
-                ent[n] = (times, vals)
-            elif times is not None:
-                ent[n] = (np.concatenate([old[0], times]), old[1] + vals)
-    for ent in out.values():                     # sort every series by time
-        for n, (tm, vals) in list(ent.items()):
-            if tm is not None:
-                o = np.argsort(tm, kind="stable")
-                ent[n] = (tm[o], [vals[i] for i in o])
-    return out
-
-
-def scalar_series(data: dict, path: str) -> tuple[np.ndarray, np.ndarray]:
-    """(times, values) of a Scalars entity read back by :func:`read_recording`."""
-    tm, vals = data[path]["Scalars:scalars"]
-    return tm, np.array([v[0] for v in vals], dtype=float)
-
-
-# -- benchmark -------------------------------------------------------------------------------------
-
-def bench_rerun_logging(cfg, repeat: int = 3, duration: float = 20.0, plant: str = "mujoco") -> dict:
-    """``rerun_logging_slowdown``: closed-loop wall time with the Rerun logger / without.
-
-    Same config and run length, side by side in one process, interleaved, best of
-    ``max(repeat, 5)`` each; the logged run writes a real ``.rrd`` (temporary directory) and
-    includes the final flush to disk. (10 s and best of 3 gave ratios from 0.98 to 1.30 on this
-    shared machine; 20 s and best of 5 repeat within 1%.)
-    """
-    repeat = max(repeat, 5)
-    import tempfile
-
-    from yoyo.control.loop import run_closed_loop
-    from yoyo.tools.bench.bench_plant import best_interleaved
-
-    # the logging's cost per simulated second: the self-calibration before a run logs nothing
-    cfg = cfg.with_overrides({"observer.calibration": "none"})
-
-    def bare():
-        return run_closed_loop(cfg, duration, plant=plant)
-
-    with tempfile.TemporaryDirectory() as tmp:
-        sizes = []
-
-        def logged():
-            path = Path(tmp) / f"bench-{len(sizes)}.rrd"
-            rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4())
-            rec.set_sinks(rr.FileSink(str(path)), default_blueprint=blueprint())
-            lg = RunLogger(rec, cfg)
-            res = run_closed_loop(cfg, duration, plant=plant, logger=lg)
-            lg.close(res)
-            close_recording(rec)
-            sizes.append(path.stat().st_size)
-            return res
-
-        bare()                                   # warm-up (imports, JIT caches)
-        t_bare, t_log = best_interleaved(bare, logged, repeat)
-    return {"ratios": {"rerun_logging_slowdown": t_log / t_bare},
-            "costs": {"closed_loop_without_rerun": t_bare, "closed_loop_with_rerun": t_log},
-            "details": {"rerun_logging_slowdown": {"duration_s": duration, "plant": plant,
-                                                   "rrd_bytes": sizes[-1] if sizes else None,
-                                                   "rate_3d_hz": RATE_3D}}}

@@ -1,7 +1,8 @@
-"""The Rerun flags of ``yoyo run`` / ``yoyo simulate`` and the glue around a run.
+"""The Rerun flags of ``yoyo run`` / ``yoyo simulate``, the recording's sinks and the glue around a run.
 
-Kept apart from :mod:`yoyo.tools.viewer.rerun_logger` so that building the ``yoyo`` parser does not import
-the Rerun SDK (about 0.35 s); everything Rerun is imported only when a recording is made.
+Kept apart from :mod:`yoyo.tools.viewer.rerun_logger` (what is logged) so that building the
+``yoyo`` parser does not import the Rerun SDK; everything Rerun is imported only when a recording
+is made (:func:`open_recording`, :func:`close_recording`).
 
 - ``--rrd PATH``: the recording's file (default ``runs/<command>-<YYYYmmdd-HHMMSS>.rrd``);
 - ``--spawn``: also open a viewer and stream to it; ``--connect [URL]``: also stream to a running
@@ -17,10 +18,15 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import tempfile
+import uuid
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-__all__ = ["DEFAULT_URL", "add_arguments", "check_rrd_path", "default_rrd_path", "start_run", "finish_run",
-           "log_simulate", "simulate_csv_path"]
+if TYPE_CHECKING:
+    import rerun as rr
+
+__all__ = ["DEFAULT_URL", "add_arguments", "check_rrd_path", "default_rrd_path", "open_recording",
+           "close_recording", "start_run", "finish_run", "log_simulate", "simulate_csv_path"]
 
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 
@@ -65,6 +71,40 @@ def check_rrd_path(args) -> None:
         check_output_path((runs if runs.is_dir() else Path(".")) / "x.rrd", "--rrd (default runs/)")
 
 
+def open_recording(args, command: str, real: bool = True, virtual: bool = True
+                   ) -> tuple[rr.RecordingStream | None, Path | None]:
+    """The recording stream for ``args`` (None when ``--no-rerun``) and the ``.rrd`` path: a file
+    sink always, plus a spawned (``--spawn``) or a running (``--connect``) viewer, with the
+    blueprint of :func:`yoyo.tools.viewer.rerun_logger.blueprint` as the default."""
+    if getattr(args, "no_rerun", False):
+        return None, None
+    import rerun as rr
+
+    from yoyo.tools.viewer.rerun_logger import APP_ID, blueprint
+
+    path = Path(args.rrd) if getattr(args, "rrd", None) else default_rrd_path(command)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec = rr.RecordingStream(APP_ID, recording_id=uuid.uuid4())
+    sinks: list = [rr.FileSink(str(path))]
+    url = getattr(args, "connect", None)
+    if getattr(args, "spawn", False):
+        rr.spawn(connect=False)
+        url = url or DEFAULT_URL
+    if url:
+        sinks.append(rr.GrpcSink(url))
+    rec.set_sinks(*sinks, default_blueprint=blueprint(real=real, virtual=virtual,
+                                                      camera=bool(getattr(args, "render", False))))
+    rec.send_recording_name(f"yoyo {command}")
+    return rec, path
+
+
+def close_recording(rec: rr.RecordingStream | None) -> None:
+    """Flush the recording to its sinks and disconnect (nothing for None)."""
+    if rec is not None:
+        rec.flush()
+        rec.disconnect()
+
+
 def start_run(args, cfg, command: str = "run"):
     """A :class:`~yoyo.tools.viewer.rerun_logger.RunLogger` for the closed loop (None with ``--no-rerun``)."""
     if getattr(args, "no_rerun", False):
@@ -73,7 +113,7 @@ def start_run(args, cfg, command: str = "run"):
     if getattr(args, "render", False) and "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
         # MuJoCo picks its OpenGL backend when it is first imported: offscreen EGL, before that
         os.environ["MUJOCO_GL"] = "egl"
-    from yoyo.tools.viewer.rerun_logger import RunLogger, open_recording
+    from yoyo.tools.viewer.rerun_logger import RunLogger
 
     rec, path = open_recording(args, command)
     logger = RunLogger(rec, cfg, live=bool(getattr(args, "spawn", False) or getattr(args, "connect", None)),
@@ -86,8 +126,6 @@ def finish_run(logger, result: dict) -> None:
     """Close the recording, print its path and put it in the JSON (``rrd``)."""
     if logger is None:
         return
-    from yoyo.tools.viewer.rerun_logger import close_recording
-
     logger.close(result)
     close_recording(logger.rec)
     result["rrd"] = str(logger.path)
@@ -121,7 +159,7 @@ def log_simulate(args, cfg, result: dict, model=None, trajectory=None, csv_path=
     from yoyo.tools.viewer import rerun_logger as rl
 
     real = result["plant"] == "mujoco"
-    rec, path = rl.open_recording(args, "simulate", real=real, virtual=not real)
+    rec, path = open_recording(args, "simulate", real=real, virtual=not real)
     name = "real" if real else "virtual"
     if real:
         rl.log_plant_samples(rec, cfg, np.genfromtxt(csv_path, delimiter=",", names=True))
@@ -134,5 +172,5 @@ def log_simulate(args, cfg, result: dict, model=None, trajectory=None, csv_path=
                           tension=np.asarray(trajectory.tension)[::stride], every_3d=10,
                           tension_path="plots/force/model")
     rl.log_bottoms(rec, name, result)
-    rl.close_recording(rec)
+    close_recording(rec)
     result["rrd"] = str(path)        # printed by the command after its summary
