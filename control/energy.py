@@ -55,7 +55,7 @@ Decisions on what the paper leaves open
 The shipped default: the shaped law (``control.law = shaped``)
 -------------------------------------------------------------
 The paper's law stays available (``yoyo run --config yoyo/configs/paper.yaml``). The default
-changes five things; the measurements behind each are in the README ("Controller"):
+changes five things; the measurements behind each are in docs/controller.md:
 
 1. **Push** (``direction=push``), magnitude α × the Eq. (23)/(24) bracket at the current |θ̇_v|:
    it grows from zero at the apex with θ̇_v, so the hand sinks slowly while the tension is low.
@@ -91,28 +91,7 @@ import math
 from yoyo.config import ControlConfig, YoyoParams
 from yoyo.observer.analytic.dynamics import Phase
 
-__all__ = ["EnergyController", "fall_force"]
-
-def fall_force(params: YoyoParams, theta_dot: float, phase: Phase) -> float:
-    r"""The bracket of Eq. (23) (right phase) or Eq. (24) (left phase), i.e. F_y / α [N].
-
-    Parameters
-    ----------
-    params : YoyoParams
-        The yo-yo the model believes (m, m_t, e, l_w used).
-    theta_dot : float
-        Spin rate :math:`\dot\theta_v` [rad/s].
-    phase : Phase
-        ``Phase.RIGHT`` or ``Phase.LEFT``; any other phase gives 0.
-    """
-    p = params
-    if phase == Phase.RIGHT:
-        s = 1.0
-    elif phase == Phase.LEFT:
-        s = -1.0
-    else:
-        return 0.0
-    return s * (p.m + p.m_t) / p.m * p.e * theta_dot - p.l_w * p.m_t * theta_dot * theta_dot / (2.0 * math.pi)
+__all__ = ["EnergyController"]
 
 
 class EnergyController:
@@ -126,9 +105,15 @@ class EnergyController:
     params : YoyoParams
         The yo-yo as the model believes it (``Config.model_params``): m [kg], m_t [kg],
         e [N s/rad], l_w [m], J [kg m²].
+    theta_bottom : float, optional
+        The virtual bottom angle [rad] (the observer's); default the thick model's,
+        :math:`\theta_b + \pi/2` of ``params``.
 
     Attributes
     ----------
+    theta_bottom : float
+        The virtual bottom angle [rad]: the shaped law's release and ``control.release = bottom``
+        measure the fall from it.
     alpha : float
         Current :math:`\alpha` (>= 1).
     E_d : float or None
@@ -140,8 +125,7 @@ class EnergyController:
     def __init__(self, control_cfg: ControlConfig, params: YoyoParams,
                  theta_bottom: float | None = None):
         c = control_cfg
-        # the virtual bottom angle, for control.release = 'bottom' (default: the thick model's)
-        self._theta_bottom = params.theta_b + 0.5 * math.pi if theta_bottom is None else theta_bottom
+        self.theta_bottom = params.theta_b + 0.5 * math.pi if theta_bottom is None else theta_bottom
         self._through = c.release == "bottom"
         self.cfg = c
         self.params = params
@@ -171,9 +155,9 @@ class EnergyController:
     def _shaped_force(self, theta_v: float, thd: float, t: float, onset: bool) -> float:
         """The shaped law: sign × α × bracket(|θ̇|) × a smooth fade (see the module docstring)."""
         if thd > 0.0:
-            d = self._theta_bottom - theta_v
+            d = self.theta_bottom - theta_v
         elif thd < 0.0:
-            d = theta_v - self._theta_bottom
+            d = theta_v - self.theta_bottom
         else:
             return 0.0
         w = self._width
@@ -188,12 +172,10 @@ class EnergyController:
             if self._t_release is None:
                 gate = self._energy_gate and self._half_J * thd * thd >= self.E_d
                 if d > 0.5 * math.pi and not (onset and d < w) and not gate:
-                    base = self._ce * abs(thd) - self._cw * thd * thd
-                    return self._limit(self._sign * self.alpha * base)
+                    return self._limit(self._sign * self.alpha * self.fall_bracket(thd))
                 # the measured pulse has begun (or the model is well into its transition)
                 self._t_release = t
-                self._f_release = self._sign * self.alpha * (self._ce * abs(thd)
-                                                             - self._cw * thd * thd)
+                self._f_release = self._sign * self.alpha * self.fall_bracket(thd)
             s = (t - self._t_release) / self.cfg.release_time
             if s >= 1.0:
                 self._done = True
@@ -201,10 +183,25 @@ class EnergyController:
             return self._limit(self._f_release * 0.5 * (1.0 + math.cos(math.pi * s)))
         if d <= 0.0:                       # past the virtual bottom: climbing, no force
             return 0.0
-        base = self._ce * abs(thd) - self._cw * thd * thd
+        base = self.fall_bracket(thd)
         if d < w:
             base *= 0.5 * (1.0 - math.cos(math.pi * d / w))
         return self._limit(self._sign * self.alpha * base)
+
+    def fall_bracket(self, theta_dot: float) -> float:
+        r"""The bracket of Eq. (23)/(24) during a fall, i.e. :math:`|F_y| / \alpha` before the bound [N].
+
+        Eq. (23) in a right fall (:math:`\dot\theta_v > 0`) and Eq. (24) in a left fall
+        (:math:`\dot\theta_v < 0`) are one expression,
+        :math:`\frac{m + m_t}{m} e |\dot\theta_v| - \frac{l_w m_t \dot\theta_v^2}{2\pi}`,
+        with the factors of the yo-yo the model believes (``params``).
+
+        Parameters
+        ----------
+        theta_dot : float
+            Virtual spin rate :math:`\dot\theta_v` [rad/s].
+        """
+        return self._ce * abs(theta_dot) - self._cw * theta_dot * theta_dot
 
     def _limit(self, f: float) -> float:
         mx = self._max
@@ -235,23 +232,15 @@ class EnergyController:
         if self._shaped:
             return self._shaped_force(theta_v, thd, t, onset)
         if phase_v == Phase.RIGHT:
-            if thd <= 0.0:
-                return 0.0
-            base = self._ce * thd
+            falling = thd > 0.0
         elif phase_v == Phase.LEFT:
-            if thd >= 0.0:
-                return 0.0
-            base = -self._ce * thd
-        elif self._through and ((thd > 0.0 and theta_v < self._theta_bottom)
-                                or (thd < 0.0 and theta_v > self._theta_bottom)):
-            base = self._ce * abs(thd)       # first half of the transition, still falling
-        else:
+            falling = thd < 0.0
+        else:                              # the first half of the transition, still falling
+            falling = self._through and ((thd > 0.0 and theta_v < self.theta_bottom)
+                                         or (thd < 0.0 and theta_v > self.theta_bottom))
+        if not falling or self._half_J * thd * thd >= E_d:
             return 0.0
-        if self._half_J * thd * thd >= E_d:
-            return 0.0
-        f = self._sign * self.alpha * (base - self._cw * thd * thd)
-        mx = self._max
-        return mx if f > mx else (-mx if f < -mx else f)
+        return self._limit(self._sign * self.alpha * self.fall_bracket(thd))
 
     def energy(self, theta_dot_v: float) -> float:
         """E = J θ̇_v² / 2 [J]."""

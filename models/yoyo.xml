@@ -12,8 +12,10 @@
     right       theta = psi            L = r_s psi - l_w psi^2/4pi, rho = r_s - l_w psi/2pi, phi = 0
     transition  theta = theta_b + phi  L = l, rho = r, psi = theta_b
     left        theta = psi + pi       L, rho mirrored about theta_b, phi = pi
-  so theta = psi + phi in every phase. The numbers below are TABLE II; twin/mujoco_plant.py writes the
-  config's numbers through MjSpec and removes the joints of effects that are switched off.
+  so theta = psi + phi in every phase. Every number twin/mjcf.py writes from the config (through
+  MjSpec, which also removes the joints of effects that are switched off) is the config default
+  here, to the last digit (the spool's polycoef derive from r, l, l_w): yoyo/config.py is the one
+  source of TABLE II, tests/twin/test_table2.py checks this file against it.
   Coordinates: x horizontal, z up; the motion plane is x-z (the analytic model's x-y).
 -->
 <mujoco model="yoyo">
@@ -74,8 +76,10 @@
             <joint name="length" type="slide" axis="0 0 -1"/>
             <body name="stretch">
             <inertial pos="0 0 0" mass="1e-8" diaginertia="1e-12 1e-12 1e-12"/>
-            <!-- tension-only elastic string: a soft upper limit (negative solref = stiffness, damping) -->
-            <joint name="stretch" type="slide" axis="0 0 -1" range="-1 0" solreflimit="-2000 -0.5"
+            <!-- tension-only elastic string: a soft upper limit (negative solref = stiffness, damping,
+                 here 2000 N/m and 0.5 N s/m scaled by the invweight twin/mjcf.py writes, 1e-2 / m) -->
+            <joint name="stretch" type="slide" axis="0 0 -1" range="-1 0"
+                   solreflimit="-384.61538461538464 -0.09615384615384616"
                    solimplimit="0.0001 0.0001 0.001 0.5 2"/>
             <!-- wobble: the axle tilts about the horizontal line through the string end that is
                  perpendicular to the string (always perpendicular to the twist axis) -->
@@ -90,8 +94,9 @@
                 <inertial pos="0 0 0" mass="1e-8" diaginertia="1e-12 1e-12 1e-12"/>
                 <joint name="lever" type="slide" axis="1 0 0"/>
                   <body name="yoyo">
-                    <!-- spin axis y: J; transverse: J_t = 0.6 J (rim-weighted discs) -->
-                    <inertial pos="0 0 0" mass="0.052" diaginertia="3.6e-5 6e-5 3.6e-5"/>
+                    <!-- spin axis y: J; transverse: J_t = 0.6 J (rim-weighted discs); the centre
+                         of mass 0.2 mm off the spin axis (plant.mass_offset) -->
+                    <inertial pos="0.0002 0 0" mass="0.052" diaginertia="3.6e-5 6e-5 3.6e-5"/>
                     <joint name="spin" type="hinge" axis="0 1 0"/>
                     <geom name="axle" class="visual" type="cylinder" size="0.01 0.002"
                           quat="0.7071068 0.7071068 0 0" material="axle_grey"/>
@@ -122,7 +127,7 @@
       <site site="string_end"/>
     </spatial>
     <!-- theta = psi + phi in every phase: the unwinding angle, where the axle friction acts -->
-    <fixed name="theta" class="yoyo" frictionloss="0">
+    <fixed name="theta" class="yoyo" frictionloss="2e-05">
       <joint joint="spin" coef="1"/>
       <joint joint="pivot" coef="1"/>
     </fixed>
@@ -131,24 +136,26 @@
   <equality>
     <!-- right phase (psi = theta): L = r_s psi - l_w psi^2 / 4pi, rho = r_s - l_w psi / 2pi -->
     <joint name="right_length" class="yoyo" joint1="length" joint2="spin"
-           polycoef="0 0.011393 -7.9577e-05 0 0"/>
-    <joint name="right_lever" class="yoyo" joint1="lever" joint2="spin" polycoef="0.011393 -1.5915e-04 0 0 0"/>
+           polycoef="0 0.011393267211043993 -7.957747154594768e-05 0 0"/>
+    <joint name="right_lever" class="yoyo" joint1="lever" joint2="spin"
+           polycoef="0.011393267211043993 -0.00015915494309189535 0 0 0"/>
     <joint name="right_pivot" class="yoyo" joint1="pivot" polycoef="0 0 0 0 0"/>
     <!-- transition (theta = theta_b + phi): the centre swings about the string end -->
     <joint name="transition_length" class="yoyo" joint1="length" polycoef="0.09364 0 0 0 0" active="false"/>
     <joint name="transition_lever" class="yoyo" joint1="lever" polycoef="0.010 0 0 0 0" active="false"/>
-    <joint name="transition_spin" class="yoyo" joint1="spin" polycoef="8.754 0 0 0 0" active="false"/>
+    <joint name="transition_spin" class="yoyo" joint1="spin" polycoef="8.754156069406694 0 0 0 0"
+           active="false"/>
     <!-- left phase (theta_l = psi - theta_b): the mirror of the unwinding -->
-    <joint name="left_length" class="yoyo" joint1="length" joint2="spin" polycoef="0 0 0 0 0"
-           active="false"/>
-    <joint name="left_lever" class="yoyo" joint1="lever" joint2="spin" polycoef="0 0 0 0 0"
-           active="false"/>
-    <joint name="left_pivot" class="yoyo" joint1="pivot" polycoef="3.14159265 0 0 0 0" active="false"/>
+    <joint name="left_length" class="yoyo" joint1="length" joint2="spin"
+           polycoef="0.1750831213881339 -0.008606732788956007 -7.957747154594768e-05 0 0" active="false"/>
+    <joint name="left_lever" class="yoyo" joint1="lever" joint2="spin"
+           polycoef="0.008606732788956007 0.00015915494309189535 0 0 0" active="false"/>
+    <joint name="left_pivot" class="yoyo" joint1="pivot" polycoef="3.141592653589793 0 0 0 0" active="false"/>
   </equality>
 
   <actuator>
     <!-- holding servo (PD to the reference y0) and the controller's pull with the feedforward -->
-    <position name="hand_servo" class="yoyo" joint="hand_y" kp="2000" kv="20"/>
+    <position name="hand_servo" class="yoyo" joint="hand_y" kp="300" kv="6"/>
     <motor name="hand_force" class="yoyo" joint="hand_y" gear="1"/>
     <!-- spin friction -e R(theta) theta_dot: gain -e theta_dot (affine in velocity), ctrl = R -->
     <general name="spin_friction" class="yoyo" tendon="theta" gaintype="affine" gainprm="0 0 -0.00065"
@@ -166,7 +173,7 @@
   </sensor>
 
   <keyframe>
-    <!-- fully wound, at rest, string vertical -->
-    <key name="rest" qpos="0 0 0 0 0 0 0 0.011393 0 0"/>
+    <!-- fully wound (the lever arm at r_s), at rest, string vertical -->
+    <key name="rest" qpos="0 0 0 0 0 0 0 0 0.011393267211043993 0"/>
   </keyframe>
 </mujoco>

@@ -26,7 +26,7 @@ from conftest import examples, fuzz_case
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from yoyo.config import _SECTIONS, YoyoParams, describe_keys, load_config
+from yoyo.config import SECTIONS, YoyoParams, describe_keys, load_config
 from yoyo.tools.cli.main import main
 
 DEFAULTS = load_config()
@@ -35,7 +35,7 @@ DEFAULTS = load_config()
 def _fields():
     """(dotted key, validator spec) for every checked key, plus model.params.<name>."""
     out = []
-    for name, cls in _SECTIONS.items():
+    for name, cls in SECTIONS.items():
         for f in dataclasses.fields(cls):
             check = f.metadata.get("check")
             if check is not None:
@@ -274,14 +274,14 @@ def test_invalid_value_is_one_line_exit_2(key, spec, data):
     assert_one_line_error(code, err, key)
 
 
-SECTION_NAMES = list(_SECTIONS)
+SECTION_NAMES = list(SECTIONS)
 IDENT = st.from_regex(r"[A-Za-z_][A-Za-z0-9_]{0,20}", fullmatch=True)
 
 
 @settings(max_examples=examples(60))
 @given(section=st.sampled_from(SECTION_NAMES + ["model.params"]), name=IDENT, value=st.integers())
 def test_unknown_key(section, name, value):
-    cls = YoyoParams if section == "model.params" else _SECTIONS[section]
+    cls = YoyoParams if section == "model.params" else SECTIONS[section]
     known = {f.name for f in dataclasses.fields(cls)}
     if name in known or (section == "model" and name == "params"):
         name = name + "_x"

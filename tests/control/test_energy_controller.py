@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from yoyo.config import ControlConfig, YoyoParams, load_config
-from yoyo.control.energy import EnergyController, fall_force
+from yoyo.control.energy import EnergyController
 from yoyo.observer.analytic.dynamics import Phase, YoyoModel
 from yoyo.observer.analytic.trajectory import rk4_advance
 
@@ -83,7 +83,9 @@ def test_force_is_alpha_times_eq23_eq24(thd):
     assert right > 0.0 and left > 0.0
     assert right == pytest.approx(left, rel=1e-12)
     assert right == pytest.approx(30 * 0.00065 * 1.001 * thd, rel=2e-3)   # l_w term is ~1e-4
-    assert fall_force(P, thd, RIGHT) == pytest.approx(eq23(thd), rel=1e-12)
+    # the bracket the law runs (both laws, every branch) is Eq. (23) in a right fall, Eq. (24) in a left
+    assert c.fall_bracket(thd) == pytest.approx(eq23(thd), rel=1e-12)
+    assert c.fall_bracket(-thd) == pytest.approx(eq24(-thd), rel=1e-12)
     push = armed(alpha0=30.0, direction="push")
     assert push.force(3.0, thd, RIGHT) == pytest.approx(-right, rel=1e-12)
 
@@ -215,7 +217,7 @@ def test_smoke_sustains_where_open_loop_decays():
 # ----------------------------------------------------------------------------------------------
 # the shaped law (the shipped default): push, smooth release, signed energy-deficit PI
 
-THB = EnergyController(ControlConfig(), P)._theta_bottom        # the virtual bottom angle
+THB = EnergyController(ControlConfig(), P).theta_bottom         # the virtual bottom angle
 
 
 def shaped(**kw):

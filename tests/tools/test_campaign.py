@@ -9,9 +9,12 @@ from __future__ import annotations
 import csv
 import json
 import math
+import shutil
 import subprocess
 import sys
 import textwrap
+from importlib import import_module
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,8 +23,11 @@ from yoyo.config import load_config
 from yoyo.tools.campaign.engine import RunOptions, execute, open_campaign, run_campaign
 from yoyo.tools.campaign.metrics import METRIC_COLUMNS, scenario_metrics
 from yoyo.tools.campaign.spec import (
+    CODE_PACKAGES,
     SpecError,
     base_config,
+    code_digest,
+    code_files,
     flatten,
     load_spec,
     plan,
@@ -194,6 +200,67 @@ def test_scenario_ids_are_stable(tmp_path):
     assert out.stdout.split() == ids
 
 
+def _package_roots() -> dict[str, Path]:
+    return {pkg: Path(import_module(pkg).__file__).parent for pkg in CODE_PACKAGES}
+
+
+def test_code_version_hashes_every_source_file():
+    """Every .py of the product, the shipped configs and the MuJoCo model, at any depth."""
+    names = {name for name, _ in code_files(_package_roots())}
+    repo = Path(__file__).resolve().parents[2]
+    folders = {"yoyo": "yoyo", "yoyo.models": "models", "yoyo.observer": "observer", "yoyo.twin": "twin",
+               "yoyo.control": "control", "yoyo.tools": "tools"}
+    expected = {f"{pkg}/{f.relative_to(repo / folder).as_posix()}"
+                for pkg, folder in folders.items() for f in (repo / folder).rglob("*")
+                if f.suffix in (".py", ".yaml", ".xml") and "__pycache__" not in f.parts}
+    assert names == expected
+    assert {"yoyo.models/yoyo.xml", "yoyo/configs/table2.yaml", "yoyo.tools/campaign/metrics.py",
+            "yoyo.observer/ilo/luenberger.py"} <= names
+
+
+@pytest.fixture
+def tree(tmp_path):
+    """A copy of the product's source folders (an installed, nested layout: yoyo/observer, ...)."""
+    roots = {}
+    for pkg, folder in _package_roots().items():
+        dest = tmp_path / "yoyo" / pkg.removeprefix("yoyo").strip(".").replace(".", "/")
+        shutil.copytree(folder, dest, dirs_exist_ok=True,
+                        ignore=lambda d, names: [n for n in names if n == "__pycache__"])
+        roots[pkg] = dest
+    return roots
+
+
+def test_code_digest_sees_a_module_move_into_a_subfolder(tree):
+    before = code_digest(tree)
+    assert code_digest(_package_roots()) == before        # the nested copy: the same names
+    energy = tree["yoyo.control"] / "energy.py"
+    (tree["yoyo.control"] / "laws").mkdir()
+    moved = tree["yoyo.control"] / "laws" / "energy.py"
+    energy.rename(moved)
+    after_move = code_digest(tree)
+    assert after_move != before
+    with open(moved, "a") as fh:                        # the moved module still counts
+        fh.write("\n")
+    assert code_digest(tree) != after_move
+    moved.write_bytes(moved.read_bytes()[:-1])
+    moved.rename(energy)
+    assert code_digest(tree) == before
+    with open(tree["yoyo.observer"] / "ilo" / "luenberger.py", "a") as fh:     # an edit deep down
+        fh.write("\n")
+    assert code_digest(tree) != before
+
+
+def test_code_digest_ignores_caches(tree):
+    before = code_digest(tree)
+    cache = tree["yoyo.observer"] / "analytic" / "__pycache__"
+    cache.mkdir(exist_ok=True)
+    (cache / "compiled.cpython-311.pyc").write_bytes(b"\0pyc")
+    (cache / "compiled.kernel-12.py311.nbi").write_bytes(b"\0nbi")
+    (cache / "compiled.kernel-12.py311.1.nbc").write_bytes(b"\0nbc")
+    (tree["yoyo.control"] / "notes.txt").write_text("not source")
+    assert code_digest(tree) == before
+
+
 # ----------------------------------------------------------------------------------------------
 # Metrics
 
@@ -304,7 +371,7 @@ def test_replay_reproduces_the_stored_row(campaign, capsys):
     assert res["identical"] is True and res["differences"] == {}
     assert res["replayed"] == {c: row[c] for c in METRICS}
     assert "metrics identical to the stored row" in capsys.readouterr().out
-    from yoyo.tools.viewer.rerun_logger import read_recording
+    from yoyo.tools.viewer.rerun_reader import read_recording
 
     data = read_recording(rrd)            # a real recording: the real and virtual yo-yo
     assert any(p.startswith("/real") for p in data) and any(p.startswith("/virtual") for p in data)

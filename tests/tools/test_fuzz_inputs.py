@@ -27,7 +27,7 @@ from conftest import examples, fuzz_case
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from yoyo.config import _SECTIONS, load_config
+from yoyo.config import SECTIONS, load_config
 from yoyo.tools.cli import main as cli
 from yoyo.tools.cli.main import SUBCOMMANDS, main
 
@@ -67,8 +67,8 @@ def scratch_dir():
 
 # -- YAML config files ----------------------------------------------------------------------------
 
-FIELD_NAMES = sorted({f for cls in _SECTIONS.values() for f in cls.__dataclass_fields__})
-KEYS = st.sampled_from(list(_SECTIONS) + FIELD_NAMES) | st.text(max_size=8) | st.integers() | st.none()
+FIELD_NAMES = sorted({f for cls in SECTIONS.values() for f in cls.__dataclass_fields__})
+KEYS = st.sampled_from(list(SECTIONS) + FIELD_NAMES) | st.text(max_size=8) | st.integers() | st.none()
 SCALARS = (st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=20)
            | st.sampled_from(["thick", "full", "timing", "push", ".nan", "1e-5"]))
 DOCS = st.recursive(SCALARS, lambda kids: st.lists(kids, max_size=4)

@@ -39,7 +39,7 @@ class CampaignError(RuntimeError):
     """The campaign cannot go on (a mismatched directory, a dead worker pool): one line."""
 
 
-def one_line(exc: BaseException, limit: int = 500) -> str:
+def exception_summary(exc: BaseException, limit: int = 500) -> str:
     """``Type: message`` on one line, at most ``limit`` characters."""
     text = " ".join(f"{type(exc).__name__}: {exc}".split())
     return text if len(text) <= limit else text[:limit - 3] + "..."
@@ -96,7 +96,7 @@ def run_scenario(task: dict) -> dict:
         res = run_closed_loop(cfg, task["duration"], plant=task["plant"], progress=False)
         row = scenario_metrics(res)
     except Exception as exc:                        # stored as failed, the campaign goes on
-        row = {"status": "failed", "reason": one_line(exc)}
+        row = {"status": "failed", "reason": exception_summary(exc)}
     row["id"] = task["id"]
     row["wall_time"] = time.perf_counter() - t0
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
@@ -221,7 +221,7 @@ def _ray_rows(tasks: list[dict], workers: int | None, address: str | None, info:
         ray.init(**kwargs)
     except Exception as exc:
         raise CampaignError(f"--ray {address or os.environ.get('RAY_ADDRESS', '')}: cannot start or "
-                            f"join Ray ({one_line(exc, 200)})") from None
+                            f"join Ray ({exception_summary(exc, 200)})") from None
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(run_scenario)
         todo = iter(tasks)
@@ -290,7 +290,8 @@ def execute(store: Store, tasks: list[dict], options: RunOptions = RunOptions(),
     except CampaignError:
         raise
     except Exception as exc:
-        raise CampaignError(f"the workers broke after {info['ran']} scenario(s) ({one_line(exc, 200)}); "
+        raise CampaignError(f"the workers broke after {info['ran']} scenario(s) "
+                            f"({exception_summary(exc, 200)}); "
                             f"what finished is stored, run again to resume") from None
     finally:
         bar.close()

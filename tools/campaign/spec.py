@@ -35,9 +35,9 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import platform
 from dataclasses import dataclass, field
-from fnmatch import fnmatch
 from functools import lru_cache
 from importlib import import_module, resources
 from importlib.metadata import PackageNotFoundError, version
@@ -50,7 +50,8 @@ import yaml
 from yoyo.config import Config, ConfigError, load_config
 
 __all__ = ["SpecError", "Factor", "CampaignSpec", "Scenario", "load_spec", "shipped_specs",
-           "base_config", "flatten", "scenario_config", "code_version", "plan", "SAMPLED", "GRID"]
+           "base_config", "flatten", "scenario_config", "code_version", "code_files", "code_digest", "plan",
+           "SAMPLED", "GRID"]
 
 #: Sampled factor kinds (drawn by the Latin hypercube) and the grid kind.
 SAMPLED = ("relative", "uniform", "normal", "loguniform")
@@ -375,38 +376,63 @@ def _value_at(cfg: Config, key: str):
     return node
 
 
-#: The packages whose files define what a scenario computes (the code version hashes them).
-CODE_PACKAGES = ("yoyo", "yoyo.configs", "yoyo.models", "yoyo.twin", "yoyo.observer",
-                 "yoyo.control", "yoyo.tools")
-#: File names in those packages that cannot change a scenario's numbers (the command line,
-#: benchmarks, Rerun logging): left out of the code version.
-CODE_EXCLUDE = ("cli.py", "cmd_*.py", "bench*.py", "rerun_*.py")
+#: The packages whose source defines what a scenario computes (the code version hashes them):
+#: the config layer with its shipped configs, the MuJoCo model, and every layer above.
+CODE_PACKAGES = ("yoyo", "yoyo.models", "yoyo.observer", "yoyo.twin", "yoyo.control", "yoyo.tools")
+#: The kinds of file hashed: the Python source, the shipped configs (YAML), the MuJoCo model (XML).
+CODE_SUFFIXES = (".py", ".yaml", ".xml")
 #: Libraries whose version can change the numbers.
 CODE_LIBRARIES = ("numpy", "scipy", "mujoco", "numba")
 
 
+def code_files(roots: dict[str, Path]) -> list[tuple[str, Path]]:
+    """Every source file of the packages ``roots`` (package name -> its folder), recursively.
+
+    Returns
+    -------
+    list of (str, Path)
+        Sorted by name; a file's name is its package and its path relative to the package's
+        folder (``yoyo.observer/ilo/luenberger.py``), so a file that moves changes its name. Only
+        :data:`CODE_SUFFIXES` count (caches such as ``__pycache__`` or numba's ``.nbi``/``.nbc``
+        do not). A sub-folder that is itself one of ``roots`` (``yoyo/observer`` in a package
+        installed non-editable) is left to its own package: the names do not depend on the install.
+    """
+    own = {Path(folder).resolve() for folder in roots.values()}
+    files: list[tuple[str, Path]] = []
+    for pkg, folder in roots.items():
+        folder = Path(folder)
+        for here, dirs, names in os.walk(folder):
+            here = Path(here)
+            dirs[:] = [d for d in dirs if d != "__pycache__" and not d.startswith(".")
+                       and (here / d).resolve() not in own]
+            files += [(f"{pkg}/{(here / n).relative_to(folder).as_posix()}", here / n)
+                      for n in names if Path(n).suffix in CODE_SUFFIXES]
+    return sorted(files)
+
+
+def code_digest(roots: dict[str, Path]) -> str:
+    """The SHA-256 (hex) of :func:`code_files` of ``roots``: every file's name and content."""
+    h = hashlib.sha256()
+    for name, f in code_files(roots):
+        h.update(name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
 @lru_cache(maxsize=1)
 def code_version() -> str:
-    """A hash of the code a scenario runs: every ``.py``/``.xml``/``.yaml`` file directly in
-    :data:`CODE_PACKAGES` but :data:`CODE_EXCLUDE` (this campaign package only through its
-    :mod:`.metrics`), the Python version and the versions of :data:`CODE_LIBRARIES`. Same code,
-    same version, whether the package is installed editable or not."""
-    h = hashlib.sha256()
-    files: list[tuple[str, Path]] = []
-    for pkg in CODE_PACKAGES:
-        folder = Path(import_module(pkg).__file__).parent
-        files += [(f"{pkg}/{f.name}", f) for f in sorted(folder.iterdir())
-                  if f.suffix in (".py", ".xml", ".yaml") and f.is_file()
-                  and not any(fnmatch(f.name, pat) for pat in CODE_EXCLUDE)]
-    files.append(("yoyo.tools.campaign/metrics.py", Path(__file__).with_name("metrics.py")))
-    for name, f in files:
-        h.update(name.encode() + b"\0" + f.read_bytes() + b"\0")
+    """A hash of the code a scenario runs: :func:`code_digest` of :data:`CODE_PACKAGES` (every
+    source file, wherever it sits in the package), the Python version and the versions of
+    :data:`CODE_LIBRARIES`. Same code, same version, whether the package is installed editable
+    or not. A conservative hash: a change that cannot move a scenario's numbers (the command
+    line, a report) changes it too, so a campaign is never resumed on other code."""
+    roots = {pkg: Path(import_module(pkg).__file__).parent for pkg in CODE_PACKAGES}
     libs = []
     for lib in CODE_LIBRARIES:
         try:
             libs.append(f"{lib}={version(lib)}")
         except PackageNotFoundError:
             libs.append(f"{lib}=?")
+    h = hashlib.sha256(code_digest(roots).encode())
     h.update(f"python={platform.python_version()};{';'.join(libs)}".encode())
     return h.hexdigest()[:16]
 

@@ -1,6 +1,7 @@
 # TABLE II of Kojima & Iwase, "Yo-yo Motion Control based on Impulsive Luenberger Observer",
-# in SI units. Every key is documented in the README ("Config keys"); anything not set here takes
-# the default in yoyo/config.py.
+# in SI units, and the shipped controller gains: the defaults of yoyo/config.py (their one source),
+# restated here for the reader; tests/twin/test_table2.py checks that every value below is the
+# default. Every key is documented in the README ("Config keys").
 yoyo:
   m: 0.052          # kg        52.0 g
   m_t: 52.0e-6      # kg        52.0 mg as printed (52 g is `--set yoyo.m_t=0.052`)
