@@ -61,7 +61,8 @@ class MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
     def find_spec(self, fullname, path=None, target=None):
         if fullname not in MOVED:
             return None
-        return importlib.util.spec_from_loader(fullname, self)
+        new = importlib.util.find_spec(MOVED[fullname])
+        return importlib.util.spec_from_loader(fullname, self, origin=new.origin if new else None)
 
     def create_module(self, spec):
         new = MOVED[spec.name]

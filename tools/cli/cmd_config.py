@@ -9,11 +9,11 @@ HELP = "print the effective configuration (every key, value, meaning)"
 
 def add_arguments(p) -> None:
     p.add_argument("--markdown", action="store_true",
-                   help="print the keys as the README's markdown table (defaults, not this config)")
+                   help="print the keys as the markdown table of docs/config.md (defaults, not this config)")
 
 
 def markdown_table() -> str:
-    """The README's "Config keys" table, from the dataclasses (the single source)."""
+    """The config-key table of docs/config.md, from the dataclasses (the single source)."""
     rows = ["| key | default | meaning |", "|---|---|---|"]
     for key, default, doc in describe_keys():
         rows.append(f"| `{key}` | `{default}` | {doc.replace('|', '/')} |")
