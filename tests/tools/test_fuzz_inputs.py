@@ -27,6 +27,7 @@ from conftest import examples, fuzz_case
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from yoyo import files
 from yoyo.config import SECTIONS, load_config
 from yoyo.tools.cli import main as cli
 from yoyo.tools.cli.main import SUBCOMMANDS, main
@@ -300,7 +301,7 @@ def test_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
         def __exit__(self, *exc):
             self.fh.close()
 
-    with mock.patch.object(cli.os, "fdopen", lambda fd, mode: Full(fd)):
+    with mock.patch.object(files.os, "fdopen", lambda fd, mode: Full(fd)):
         code, _, err = _run(["config", "--json", str(out)])
     assert code == 2 and err.count("\n") == 1 and "No space left on device" in err
     assert out.read_text() == '{"old": true}\n'
