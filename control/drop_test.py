@@ -10,20 +10,26 @@ fit starts from its own closed-form first guesses, and the fixed parameters (l, 
 from the config's model. With ``observer.calibration_model = best`` the model's structure is
 tested too: when ``model.variant`` fits the drop poorly the other variant is fitted, and the
 robot believes whichever leaves the smaller force residual.
+
+The robot believes the fit only if it is evidence (:func:`yoyo.observer.identify.assess`: the
+model explains the drop, no parameter on a search bound) and the identified yo-yo keeps the
+config's rules; otherwise the calibration is refused and the robot believes its config. The
+record says which (``status``: ``accepted`` / ``refused``, ``reason``).
 """
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import fields, replace
 
 import numpy as np
 
-from yoyo.config import Config, ModelConfig
+from yoyo.config import Config, ConfigError, ModelConfig
 
 #: The model structures the self-calibration can choose from: every ``model.variant``.
 MODEL_VARIANTS = next(f for f in fields(ModelConfig) if f.name == "variant").metadata["check"].spec["options"]
 
-__all__ = ["drop_log", "self_calibrate", "MODEL_VARIANTS", "RESIDUAL_NOISE_FACTOR"]
+__all__ = ["drop_log", "self_calibrate", "MODEL_VARIANTS", "RESIDUAL_NOISE_FACTOR", "BIAS_TRIGGER",
+           "BIAS_GAIN"]
 
 
 def drop_log(cfg: Config, plant: str = "mujoco") -> dict[str, np.ndarray]:
@@ -44,7 +50,6 @@ def drop_log(cfg: Config, plant: str = "mujoco") -> dict[str, np.ndarray]:
         s = rec["samples"]
         t, tension = s["t"], s["tension"]
     else:
-        from dataclasses import replace
 
         from yoyo.observer.analytic.compiled import simulate_fast
         from yoyo.observer.analytic.dynamics import YoyoModel
@@ -60,6 +65,15 @@ def drop_log(cfg: Config, plant: str = "mujoco") -> dict[str, np.ndarray]:
 #: plant's unmodelled effects; the threshold only saves the extra fits' time, the choice is
 #: always the smallest residual).
 RESIDUAL_NOISE_FACTOR = 2.0
+
+#: The drop is fitted again with a sensor bias (the one the mass implies, b = held level - m g:
+#: :attr:`~yoyo.observer.identify.Problem.held_level`) when the fit without one leaves a model
+#: error above this fraction of the pulse height (a right model of TABLE II's drop leaves 1.1%,
+#: a 0.2 N bias 3%), and the bias is kept when it brings the model error below BIAS_GAIN x what
+#: it was. (Fitted on every drop, a bias takes up some of the plant's own model error, -3.6 mN
+#: on TABLE II's yo-yo, and costs the nominal observer 0.5% -> 0.85% of θ̇ error.)
+BIAS_TRIGGER = 0.02
+BIAS_GAIN = 0.75
 
 
 def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
@@ -78,54 +92,92 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
         ``residual_rms_by_variant`` {variant: [N]} (the structures fitted), ``n_samples``,
         ``release`` [s] (no wall time: the same seed gives the same record, byte for byte).
     """
-    from yoyo.observer.identify import detect_release
+    from yoyo.observer.identify import bias, detect_release
 
     log = drop_log(cfg, plant)
     t0, hold = detect_release(log["t"], log["force"])
-    variant = cfg.model.variant
-    fits = {variant: _fit_drop(cfg, log, t0, hold)}
-    if (cfg.observer.calibration_model == "best"
-            and fits[variant][0].residual_rms["force"] > RESIDUAL_NOISE_FACTOR * cfg.sensor.noise):
-        for other in MODEL_VARIANTS:
-            if other not in fits:
-                fits[other] = _fit_drop(cfg.with_overrides({"model.variant": other}), log, t0, hold)
+    fits = _fit_variants(cfg, log, t0, hold)
+    if not fits:
+        return cfg, {"status": "refused", "reason": "no model structure could be fitted to the drop",
+                     "n_samples": int(log["t"].size)}
     best = min(fits, key=lambda v: fits[v][0].residual_rms["force"])
-    res, found = fits[best]
-    overrides = {f"model.params.{n}": v for n, (v, _) in found.items()}
+    res, found, verdict = fits[best]
+    overrides = {f"model.params.{n}": v for n, (v, _) in found.items() if n != "b"}
     overrides["model.variant"] = best
+    offset = bias(res.problem, res.values().get("m", cfg.model_params.m))
+    if offset:
+        overrides["observer.force_offset"] = offset          # the robot tares its sensor
     if "e" in found and cfg.model_params.e > 0.0:
         # the push is alpha x the Eq. (23) bracket, which is proportional to e: keep alpha0 e,
         # the push the controller starts with, as it was tuned
         overrides["control.alpha0"] = cfg.control.alpha0 * cfg.model_params.e / found["e"][0]
-    calibrated = cfg.with_overrides(overrides)
-    info = {"variant": best,
+    status, reason, calibrated = "refused", verdict.reason, cfg
+    if verdict.accepted:
+        try:
+            status, calibrated = "accepted", cfg.with_overrides(overrides)
+        except ConfigError as exc:      # the identified yo-yo breaks a rule of the config
+            reason = f"the identified yo-yo breaks a config rule ({exc})"
+    info = {"status": status, "reason": reason, "variant": best,
             "params": {n: {"value": v, "std": s} for n, (v, s) in found.items()},
-            "alpha0": calibrated.control.alpha0,
+            "alpha0": calibrated.control.alpha0, "force_offset": calibrated.observer.force_offset,
             "residual_rms": {k: float(v) for k, v in res.residual_rms.items()},
             "residual_rms_by_variant": {v: float(f[0].residual_rms["force"]) for v, f in fits.items()},
+            "model_error": verdict.model_error, "pulse_height": verdict.pulse_height,
             "n_samples": int(log["t"].size), "release": float(res.values().get("t0", t0))}
     return calibrated, info
 
 
+def _fit_variants(cfg: Config, log: dict, t0: float, hold: float) -> dict:
+    """{variant: (FitResult, believed {name: (value, std)}, Verdict)} of the structures fitted:
+    ``model.variant``, and the others when it fits poorly (``observer.calibration_model =
+    best``, :data:`RESIDUAL_NOISE_FACTOR`). A structure whose fit fails is left out."""
+    variant = cfg.model.variant
+    fits = {}
+    for v in (variant, *(o for o in MODEL_VARIANTS if o != variant)):
+        if v != variant and (cfg.observer.calibration_model != "best" or (
+                variant in fits and fits[variant][0].residual_rms["force"]
+                <= RESIDUAL_NOISE_FACTOR * cfg.sensor.noise)):
+            break
+        try:
+            fits[v] = _fit_drop(cfg if v == variant else cfg.with_overrides({"model.variant": v}),
+                                log, t0, hold)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):   # the fit failed: no evidence
+            continue
+    return fits
+
+
 def _fit_drop(cfg: Config, log: dict, t0: float, hold: float):
-    """Fit the drop's force log with ``cfg.model``; (FitResult, {name: (value, std)} believed)."""
+    """Fit the drop's force log with ``cfg.model``; (FitResult, {name: (value, std)} believed,
+    Verdict)."""
     from yoyo.observer.identify import (
         FLAG_REL_HALF_WIDTH,
         PHYSICAL,
+        RELEASE_GUARD,
         Z95,
         Channel,
         Problem,
+        assess,
         fit,
         identifiable_default,
     )
 
     problem = Problem([Channel("force", log["t"], log["force"])], cfg.model_params, cfg.model,
-                      cfg.hand, t0=t0, hold=hold)
-    res = fit(problem, identifiable_default(problem))
+                      cfg.hand, t0=t0, hold=hold, lowpass=cfg.sensor.lowpass)
+    names = identifiable_default(problem)
+    res = fit(problem, names)
+    verdict = assess(res, res.problem)
+    if hold and verdict.model_error > BIAS_TRIGGER * verdict.pulse_height:
+        # a sensor bias reads as weight while held (m g + b) and lifts the whole fall: fit again
+        # with the bias the mass implies, and keep it if it explains the drop clearly better
+        held = log["force"][log["t"] < t0 - RELEASE_GUARD]
+        with_b = fit(replace(problem, held_level=float(np.median(held))), names)
+        verdict_b = assess(with_b, with_b.problem)
+        if verdict_b.model_error < BIAS_GAIN * verdict.model_error:
+            res, verdict = with_b, verdict_b
     # believe what the log pins down: a 95% interval within FLAG_REL_HALF_WIDTH of the value.
     # (Not the fit's near-null-direction flag: r and e are strongly correlated in a drop, and
     # whether the normalised Fisher information's smallest eigenvalue falls under its threshold
     # depends on where the fit started, while their intervals stay ~0.1% wide.)
     found = {n: (float(v), float(s)) for n, v, s in zip(res.names, res.value, res.std)
              if n in PHYSICAL and np.isfinite(s) and Z95 * s <= FLAG_REL_HALF_WIDTH * abs(v)}
-    return res, found
+    return res, found, verdict

@@ -70,6 +70,7 @@ class Robot:
         self._comp = HandCompensation(cfg.sensor, m, dt, y0)
         self._comp_model = HandCompensation(cfg.sensor, m, dt, float(obs.x[Y_T]))
         self._control_on = cfg.run.control
+        self._offset = cfg.observer.force_offset
         tau = cfg.control.force_tau
         self._lag = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
         self.command = 0.0                   # the force reaching the hand now [N]
@@ -97,6 +98,8 @@ class Robot:
     def sense(self, reading: Reading) -> list[dict]:
         """Take the reading at the end of a tick; return the bottom events handled now."""
         t, f, y = reading
+        if self._offset:
+            f = f - self._offset                # the bias the drop calibration found
         obs = self.observer
         self._remember_encoder(t, y)
         predicted = self._model_path.update(t, obs.tension)

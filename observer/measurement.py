@@ -32,8 +32,9 @@ SELF_INDUCED_GAP = 1.0
 
 class SignalPath:
     """Sampling at ``sensor.rate`` (zero-order hold), a first-order low-pass (``sensor.lowpass``
-    Hz; 0: off) and a transport delay (``sensor.delay`` s; the output is 0 until the delay has
-    filled).
+    Hz; 0: off) and a transport delay (``sensor.delay`` s). The path starts settled on its first
+    sample, as a sensor that was on before the log began (the filter holds it, the delay line is
+    full of it): a delay line of zeros would read as a step from 0 to the held weight.
 
     Parameters
     ----------
@@ -70,6 +71,8 @@ class SignalPath:
             raw = self._filtered
         if self.delay_samples:
             buf = self._buffer
+            if not buf:
+                buf.extend([raw] * self.delay_samples)
             buf.append(raw)
             if len(buf) > self.delay_samples + 1:
                 del buf[0]

@@ -356,6 +356,9 @@ class ObserverConfig:
                                    "time [s]; unpaired after it, the bottom angle is used")
     initial_speed_error: float = _check(_range(-0.9, 10.0), 0.0,
                                         "relative error of the observer's initial theta_dot [-]")
+    force_offset: float = _check(_range(-10.0, 10.0), 0.0,
+                                 "the force sensor's bias as the robot believes it, subtracted from "
+                                 "every reading [N] (the drop calibration sets it to the fitted b)")
     partitions: int = _check(_integer(1, 10000), 20, "n, partitions of the interval (Eq. 21)")
     measurement: str = _check(_choice("timing", "timing+impulse"), "timing",
                               "what each bottom event measures")

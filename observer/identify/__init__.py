@@ -11,7 +11,8 @@ against the measured channels. By concept:
   the data, and the closed-form first guesses (:func:`first_guess`);
 - :mod:`~yoyo.observer.identify.solver`: the fit (:func:`fit`, returning :class:`FitResult`);
 - :mod:`~yoyo.observer.identify.intervals`: the uncertainty (covariance, flags,
-  :func:`profile_interval`) and what the data can identify (:func:`identifiable_default`).
+  :func:`profile_interval`) and what the data can identify (:func:`identifiable_default`);
+- :mod:`~yoyo.observer.identify.verdict`: whether a fit is evidence (:func:`assess`).
 
 The hand must be fixed: a moving hand is a limit of this version (:func:`check_hand_fixed`).
 This package does not import MuJoCo (but for ``fit(..., optimizer='mujoco')``).
@@ -46,18 +47,23 @@ from yoyo.observer.identify.problem import (
     Channel,
     IdentifyError,
     Problem,
+    bias,
     check_hand_fixed,
     noise_from_differences,
     predict,
+    sensor_lowpass,
     simulate_release,
     string_filter,
 )
 from yoyo.observer.identify.solver import FitResult, check_names, fit
+from yoyo.observer.identify.verdict import MODEL_ERROR_LIMIT, Verdict, assess, pulse_height
 
 __all__ = ["PARAMETERS", "PHYSICAL", "STRING_MODE", "UNITS", "IdentifyError", "Channel", "Problem",
-           "FitResult", "predict", "simulate_release", "string_filter", "fit", "check_names",
+           "FitResult", "predict", "simulate_release", "string_filter", "sensor_lowpass", "bias", "fit",
+           "check_names",
            "identifiable_default", "first_guess", "detect_release", "check_hand_fixed",
            "profile_interval", "noise_from_differences", "FLAG_REL_HALF_WIDTH", "FLAG_T0_HALF_WIDTH",
            "NULL_EIGENVALUE", "NULL_COMPONENT", "Z95", "HAND_FIXED_TOL", "RELEASE_GUARD",
            "RING_WINDOW", "bottoms_force", "bottoms_mocap", "data_bottoms", "ringing_end",
-           "string_mode_guess"]
+           "string_mode_guess", "MODEL_ERROR_LIMIT", "Verdict", "assess",
+           "pulse_height"]

@@ -202,14 +202,18 @@ def ringing_end(c: Channel, t0: float, sigma: float | None = None) -> float:
     inextensible. Moving from ``t0`` + :data:`RELEASE_GUARD` in windows of :data:`RING_WINDOW`
     s, the ringing has ended at the first window whose RMS about its own straight line is below
     :data:`RING_FACTOR` noise levels ``sigma`` [N] (at once for an inextensible string: white
-    noise of n samples has an RMS about a line of σ √((n-2)/n)); at most :data:`RING_MAX` s.
+    noise of n samples has an RMS about a line of σ √((n-2)/n)), or whose RMS is larger than the
+    window's before it; at most :data:`RING_MAX` s. A free ringing only decays, so a window that
+    grows holds the first bottom's pulse: a heavy yo-yo's string mode is less damped
+    (ζ ∝ 1/√m) and its first fall shorter, and its ringing has not decayed to the noise when
+    the first pulse comes (m = 65 g: 0.42 s), which would otherwise be left out as "ringing".
     ``sigma`` defaults to the log's own (:func:`noise_from_differences`, 0 if it has none).
     """
     if sigma is None:
         s = noise_from_differences(c.value)
         sigma = s if math.isfinite(s) else 0.0
     start = t0 + RELEASE_GUARD
-    k = start
+    k, before = start, math.inf
     while k < t0 + RING_MAX:
         sel = (c.t >= k) & (c.t < k + RING_WINDOW)
         n = int(np.count_nonzero(sel))
@@ -217,8 +221,10 @@ def ringing_end(c: Channel, t0: float, sigma: float | None = None) -> float:
             return start if k == start else k
         tt, vv = c.t[sel], c.value[sel]
         res = vv - np.polyval(np.polyfit(tt - tt[0], vv, 1), tt - tt[0])
-        if math.sqrt(float(np.mean(res * res))) < RING_FACTOR * sigma:
+        rms = math.sqrt(float(np.mean(res * res)))
+        if rms < RING_FACTOR * sigma or rms > before:
             return k
+        before = rms
         k += RING_WINDOW
     return t0 + RING_MAX
 
@@ -373,8 +379,15 @@ def _inertia_closed_form(problem: Problem, m: float, r_s: float, t1: float | Non
 
 
 def _match_first_bottom(problem: Problem, guess: dict, notes: dict, tb: float) -> None:
-    """J in ``guess`` moved (within a factor 2) so that the model's first bottom comes at the
-    measured one, ``tb`` [s]; left as it is if no J in that range does."""
+    """J in ``guess`` moved so that the model's first bottom comes at the measured one, ``tb``
+    [s]: within a factor 2 of the guess, else anywhere within the bounds (:func:`_j_bracket`);
+    left as it is if no J there does.
+
+    The closed-form guess from the tension level is ill-conditioned, J = m r_s² T / (m g - T)
+    with T/(m g) near 0.9: 2% on the level is 20-40% on J (a heavy yo-yo's level, read late
+    after its longer ringing, gave J twice the truth), while the fall time fixes η = J/(m r²)
+    monotonically: more inertia, a later first bottom.
+    """
     t0 = problem.t0
 
     def miss(J):
@@ -382,10 +395,25 @@ def _match_first_bottom(problem: Problem, guess: dict, notes: dict, tb: float) -
         _, tr = simulate_release(problem, vals, duration=tb - t0 + 0.3)
         return (tr.bottoms[0]["t"] if tr.bottoms else 1e3) - (tb - t0)
     J0 = guess["J"]
+    bracket = _j_bracket(miss, J0, problem.params.J)
+    if bracket is not None:
+        lo, hi, how = bracket
+        guess["J"] = brentq(miss, lo, hi, xtol=1e-4 * J0)
+        notes["J"] += how
+
+
+def _j_bracket(miss, J0: float, J_config: float) -> tuple[float, float, str] | None:
+    """(lo, hi, note) with miss(lo) < 0 < miss(hi): [J0/2, 2 J0] if it brackets, else the
+    bracket nearest J0 on a log grid over the bounds (J_config / BOUND_FACTOR .. x BOUND_FACTOR,
+    24 steps: the fall time is monotonic in J), else None."""
     lo, hi = J0 / 2.0, J0 * 2.0
-    try:
-        if miss(lo) < 0.0 < miss(hi):
-            guess["J"] = brentq(miss, lo, hi, xtol=1e-4 * J0)
-            notes["J"] += ", then the first bottom time"
-    except ValueError:
-        pass
+    if miss(lo) < 0.0 < miss(hi):
+        return lo, hi, ", then the first bottom time"
+    grid = np.geomspace(J_config / BOUND_FACTOR, J_config * BOUND_FACTOR, 25)
+    m = [miss(J) for J in grid]
+    found = [(abs(math.log(a / J0)), a, b) for a, b, ma, mb in zip(grid, grid[1:], m, m[1:])
+             if ma < 0.0 < mb]
+    if not found:
+        return None
+    _, a, b = min(found)
+    return a, b, ", then the first bottom time (searched over the bounds)"

@@ -35,7 +35,7 @@ from yoyo.observer.analytic.dynamics import YoyoModel
 __all__ = ["PARAMETERS", "PHYSICAL", "STRING_MODE", "UNITS", "CHANNEL_UNITS", "BOUND_FACTOR",
            "T0_BOUND", "T0_SCALE", "HAND_FIXED_TOL", "IdentifyError", "Channel", "Problem",
            "analytic_model", "simulate_release", "predict", "string_filter", "noise_from_differences",
-           "check_hand_fixed", "ScaledParameters", "whitened_residuals"]
+           "check_hand_fixed", "ScaledParameters", "whitened_residuals", "bias", "sensor_lowpass"]
 
 #: Parameters that can be fitted, in the order they are reported.
 PARAMETERS = ("m", "r", "l", "l_w", "J", "e", "t0", "f_s", "zeta_s")
@@ -52,6 +52,8 @@ UNITS = {"m": "kg", "r": "m", "l": "m", "l_w": "m", "J": "kg m^2", "e": "N s/rad
 CHANNEL_UNITS = {"y": "m", "x": "m", "force": "N"}
 #: Bounds: each positive parameter within [p0 / BOUND_FACTOR, p0 * BOUND_FACTOR] of its guess.
 BOUND_FACTOR = 5.0
+#: whitened residual [-] that stands for a non-finite prediction (:func:`whitened_residuals`)
+NOT_FINITE_RESIDUAL = 1e6
 #: Bounds of the release time around its first guess [s].
 T0_BOUND = 0.05
 #: Scale of the release time in the solver's variables [s].
@@ -132,6 +134,16 @@ class Problem:
     string : dict
         ``f_s`` [Hz], ``zeta_s`` [-] of the string's elastic mode when not fitted (absent: an
         inextensible string, no filter).
+    lowpass : float
+        Cut-off of the force sensor's first-order low-pass [Hz] (``sensor.lowpass``, from its
+        data sheet; 0: none), applied to the predicted force at the channel's own samples as the
+        sensor applies it. A transport delay needs no model: it shifts the whole log, release
+        included, and the release time takes it.
+    held_level : float or None
+        The force read while the yo-yo was held at rest [N], m g + b. Given, the sensor's bias
+        is the one the mass implies, b = held_level - m g (:func:`bias`), added to every
+        predicted force sample: the held samples then fit whatever m is, and m is set by the
+        fall's level, m g J/(J + m R²) + b, and the pulses. None: no bias.
     """
 
     channels: list
@@ -141,6 +153,8 @@ class Problem:
     t0: float
     hold: bool = False
     string: dict = field(default_factory=dict)
+    lowpass: float = 0.0
+    held_level: float | None = None
 
     @property
     def t_end(self) -> float:
@@ -224,8 +238,28 @@ def predict(problem: Problem, values: dict) -> list[np.ndarray]:
                 tr.tension, problem.model.dt, f_s, values.get("zeta_s", problem.string.get("zeta_s", 0.0)))
             v = np.interp(tau, tr.t, T)
             v[before] = p.m * p.g
+            if problem.lowpass > 0.0:
+                v = sensor_lowpass(v, c.t, problem.lowpass)
+            if problem.held_level is not None:
+                v = v + bias(problem, p.m)
         out.append(v)
     return out
+
+
+def bias(problem: Problem, m: float) -> float:
+    """The force sensor's bias that the mass ``m`` [kg] implies, held_level - m g [N] (0 without
+    a held level)."""
+    return 0.0 if problem.held_level is None else problem.held_level - m * problem.params.g
+
+
+def sensor_lowpass(v: np.ndarray, t: np.ndarray, f_c: float) -> np.ndarray:
+    """The force sensor's first-order low-pass over samples ``v`` at times ``t`` [s], cut-off
+    ``f_c`` [Hz]: y_k = y_(k-1) + a (v_k - y_(k-1)), a = 1 - exp(-2π f_c Δt), settled on the
+    first sample; the recursion of :class:`yoyo.observer.measurement.SignalPath`."""
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    a = 1.0 - math.exp(-2.0 * math.pi * f_c * dt)
+    y, _ = signal.lfilter([a], [1.0, a - 1.0], v, zi=[(1.0 - a) * v[0]])
+    return y
 
 
 def string_filter(tension: np.ndarray, dt: float, f_s: float, zeta_s: float) -> np.ndarray:
@@ -348,7 +382,14 @@ def whitened_residuals(problem: Problem, scaled: ScaledParameters, sigma: list[f
         Noise level of each channel [its unit].
     z : array_like
         The solver's variables.
+
+    A model that fails where the search wanders (a degenerate spool, l_w -> 0) gives non-finite
+    predictions; they come back as :data:`NOT_FINITE_RESIDUAL`, a wall the solver turns away
+    from, instead of NaNs that break its SVD.
     """
     pred = predict(problem, scaled.values(z))
-    return np.concatenate([((pv - c.value) / s)[c.use] for pv, c, s in zip(pred, problem.channels,
-                                                                            sigma)])
+    r = np.concatenate([((pv - c.value) / s)[c.use] for pv, c, s in zip(pred, problem.channels, sigma)])
+    if not np.all(np.isfinite(r)):
+        r = np.nan_to_num(r, nan=NOT_FINITE_RESIDUAL, posinf=NOT_FINITE_RESIDUAL,
+                          neginf=-NOT_FINITE_RESIDUAL)
+    return r

@@ -67,7 +67,8 @@ def test_hand_compensation_is_m_times_the_hand_acceleration():
 
 def test_signal_path_low_pass_and_delay():
     """Step response of the first-order low-pass: 1 - exp(-2π f_c k/rate) at sample k; the
-    delay shifts it by delay x rate samples (output 0 until the buffer has filled)."""
+    delay shifts it by delay x rate samples; the path starts settled on its first sample (a sensor
+    on before the log began: a held weight reads as itself, not as a step up from 0)."""
     s = SensorConfig(rate=1000.0, lowpass=20.0, delay=0.005)
     path = SignalPath(s)
     out = [path.update(k * 1e-3, 0.0 if k < 10 else 1.0) for k in range(60)]
@@ -76,6 +77,9 @@ def test_signal_path_low_pass_and_delay():
         j = k - 5                                        # 5 samples of delay
         assert out[k] == pytest.approx(1 - (1 - a) ** (j - 9), rel=1e-12)
     assert out[:5] == [0.0] * 5
+    held = SignalPath(s)
+    first = [held.update(k * 1e-3, 0.51) for k in range(8)]
+    assert first == pytest.approx([0.51] * 8, rel=1e-15)
 
 
 def test_self_induced_gate():

@@ -140,14 +140,16 @@ def test_bad_spec_on_the_command_line_is_exit_2_and_writes_nothing(tmp_path, cap
 
 
 def test_mismatch_spec_is_a_latin_hypercube_within_20_percent():
+    """The belief only: 200 draws of model.params, each with and without the drop calibration."""
     spec = load_spec("mismatch")
     base = base_config(spec)
     scenarios, _ = plan(spec, base)
-    assert len(scenarios) == 200 and spec.duration == 60
-    true = {k: getattr(base.yoyo, k.split(".")[-1]) for k in spec.factor_keys}
+    assert len(scenarios) == 400 and spec.duration == 60
+    assert [(f.key, f.args) for f in spec.grid] == [("observer.calibration", ("none", "drop"))]
+    true = {f.key: getattr(base.yoyo, f.key.split(".")[-1]) for f in spec.sampled}
     assert sorted(true) == sorted(f"model.params.{k}" for k in ("J", "r", "l_w", "e", "m"))
     for key, v0 in true.items():
-        rel = np.array([s.overrides[key] / v0 - 1 for s in scenarios])
+        rel = np.array([s.overrides[key] / v0 - 1 for s in scenarios if s.grid == 0])
         assert np.all(np.abs(rel) < 0.2)
         # Latin hypercube: each of the 200 equal strata of [-20 %, +20 %] holds exactly one draw
         strata = np.floor((rel + 0.2) / 0.4 * 200).astype(int)

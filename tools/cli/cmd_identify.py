@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import io
 import math
+import sys
 
 import numpy as np
 
@@ -250,8 +251,14 @@ def _params(res) -> dict:
     return params
 
 
+def _refused(reason: str) -> dict:
+    """The result of a fit that could not be made: one line on stderr, exit code 1."""
+    print(f"yoyo identify: refused: {reason}", file=sys.stderr)
+    return {"identified": False, "reason": reason, "params": {}, "files": {}, "exit_code": 1}
+
+
 def run(args, cfg: Config) -> dict:
-    from yoyo.observer.identify import IdentifyError, Problem, fit, predict
+    from yoyo.observer.identify import IdentifyError, Problem, assess, fit, predict
 
     if not args.mocap and not args.force:
         raise UsageError("give --mocap FILE and/or --force FILE (CSV with a header row, SI units)")
@@ -263,19 +270,25 @@ def run(args, cfg: Config) -> dict:
             raise UsageError(f"--out {args.out}: directory {parent} does not exist")
     channels, force = _channels(args)
     t0, source, hold = _release(args, channels, force)
-    problem = Problem(channels, cfg.model_params, cfg.model, cfg.hand, t0=t0, hold=hold)
+    problem = Problem(channels, cfg.model_params, cfg.model, cfg.hand, t0=t0, hold=hold,
+                      lowpass=cfg.sensor.lowpass)
     names = _names(args, problem)
     try:
         res = fit(problem, names, loss=args.loss, optimizer=args.optimizer)
     except IdentifyError as exc:
         raise UsageError(_message(exc)) from None
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:   # the numerics, not the input
+        return _refused(f"the fit failed ({' '.join(f'{type(exc).__name__}: {exc}'.split())})")
+    verdict = assess(res, res.problem)
     problem = res.problem                      # as fitted: the samples left out, the string mode held
     release = {"t0": float(res.values().get("t0", t0)), "source": source, "hold": hold}
     profiles = _profiles(args, problem, res)
     print_table(res, release)
     result = {
+        "identified": verdict.accepted,
+        "reason": verdict.reason,
+        "model_error": verdict.model_error,
+        "pulse_height": verdict.pulse_height,
         "params": _params(res),
         "fixed": {k: float(v) for k, v in res.fixed.items()},
         "correlation": {"order": list(res.names), "matrix": np.nan_to_num(res.correlation).tolist()},
@@ -297,6 +310,10 @@ def run(args, cfg: Config) -> dict:
         "message": res.message,
         "files": {},
     }
+    if not verdict.accepted:
+        print(f"yoyo identify: refused: {verdict.reason}", file=sys.stderr)
+        result["exit_code"] = 1
+        return result                          # no overlay: a refused fit is not a yo-yo to believe
     if args.out:
         sources = " and ".join(x for x in (args.mocap, args.force) if x)
         text = overlay_yaml(res, sources)

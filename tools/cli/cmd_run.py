@@ -37,10 +37,12 @@ def print_summary(res: dict) -> None:
     print(f"closed loop on the {res['plant']} plant, {res['duration']:g} s: status {res['status']}"
           + (f" ({res['reason']})" if res["reason"] else ""))
     cal = res.get("calibration")
-    if cal:
+    if cal and cal.get("status", "accepted") == "accepted":
         found = ", ".join(f"{n} {v['value']:.4g}" for n, v in cal["params"].items())
-        print(f"  self-calibration (drop test) {cal['variant']} model, {found} (SI); "
-              f"alpha0 {cal['alpha0']:.4g}")
+        print(f"  self-calibration (drop test) {cal['variant']} model, {found}, sensor bias "
+              f"{cal.get('force_offset', 0.0):.3g} (SI); alpha0 {cal['alpha0']:.4g}")
+    elif cal:
+        print(f"  self-calibration (drop test) REFUSED: {cal['reason']}; the robot believes its config")
     print(f"  bounces                      {s['bounces']}")
     print(f"  climb mean (all)             {fmt(s['climb_mean'], '.4f')} m")
     print(f"  climb mean after 10th bottom {fmt(s['climb_mean_after_10'], '.4f')} m, "

@@ -1,0 +1,91 @@
+"""Whether a fit is evidence: the guard between an identification and what the robot believes.
+
+A fit is believed only if the model explains the data (DESIGN §11): a residual many times the
+sensor's noise means the model, its first guess or its structure is wrong. The rule, checked by
+:func:`assess` on a force log:
+
+- every fitted value and every residual is finite;
+- no physical parameter sits on a bound of the search (``BOUND_FACTOR`` x the starting value,
+  or 0): the data did not place it, the search ran out;
+- the model error, the residual's RMS above the sensor's own noise in quadrature,
+  √(rms² − σ²), is at most :data:`MODEL_ERROR_LIMIT` of the height of the bottom pulses (their
+  median peak above the fall level). A pure multiple of the noise is the wrong form: the
+  nominal yo-yo's own model error (the plant's string swing and elasticity) is ~7 mN, which is
+  1.5σ at 5 mN of noise and 3.5σ at 2 mN; relative to the pulse, the force the observer lives
+  on, it is one number for light and heavy yo-yos alike.
+
+Units: N, s; the limit is a ratio.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from yoyo.observer.identify.guess import data_bottoms, ringing_end
+from yoyo.observer.identify.problem import BOUND_FACTOR, PHYSICAL, Problem
+
+__all__ = ["MODEL_ERROR_LIMIT", "Verdict", "assess", "pulse_height", "model_error"]
+
+#: largest model error believed, as a fraction of the bottom pulses' height [-] (the derivation:
+#: docs/identify.md, "The guard")
+MODEL_ERROR_LIMIT = 0.05
+#: a value within this relative distance of a search bound is "on the bound" [-]
+ON_BOUND = 1e-3
+
+
+class Verdict:
+    """Outcome of :func:`assess`: ``accepted`` (bool), ``reason`` (one line, '' if accepted),
+    ``model_error`` [N], ``pulse_height`` [N] (nan when there is no force channel)."""
+
+    def __init__(self, accepted: bool, reason: str, model_error: float, pulse: float):
+        self.accepted, self.reason = accepted, reason
+        self.model_error, self.pulse_height = model_error, pulse
+
+    def as_dict(self) -> dict:
+        return {"identified": self.accepted, "reason": self.reason,
+                "model_error": self.model_error, "pulse_height": self.pulse_height}
+
+
+def pulse_height(problem: Problem, t0: float) -> float:
+    """Median height of the force log's bottom pulses above the fall level [N] (nan: none)."""
+    fc = problem.channel("force")
+    if fc is None:
+        return math.nan
+    t1 = ringing_end(fc, t0)
+    fall = (fc.t > t1) & (fc.t < t1 + 0.1)
+    level = float(np.median(fc.value[fall])) if np.any(fall) else float(np.median(fc.value))
+    peaks = [float(np.max(fc.value[np.abs(fc.t - tb) < 0.02])) for tb in data_bottoms(problem, t0)]
+    return float(np.median(peaks)) - level if peaks else math.nan
+
+
+def model_error(rms: float, sigma: float) -> float:
+    """The residual's RMS above the sensor noise ``sigma``, in quadrature [N]."""
+    return math.sqrt(max(rms * rms - sigma * sigma, 0.0))
+
+
+def assess(result, problem: Problem) -> Verdict:
+    """Whether ``result`` (a :class:`~yoyo.observer.identify.solver.FitResult` of ``problem``)
+    is to be believed; see the module doc for the rule."""
+    values = result.values()
+    t0 = values.get("t0", problem.t0)
+    pulse = pulse_height(problem, t0)
+    rms = result.residual_rms.get("force", math.nan)
+    err = model_error(rms, result.sensor_sigma.get("force", 0.0)) if math.isfinite(rms) else math.nan
+    bad = [n for n, v in values.items() if not math.isfinite(v)]
+    if bad or not all(math.isfinite(v) for v in result.residual_rms.values()):
+        return Verdict(False, f"the fit is not finite ({', '.join(bad) or 'residual'})", err, pulse)
+    for name in (n for n in result.names if n in PHYSICAL):
+        start = result.initial[name]
+        v = values[name]
+        for bound in (0.0 if name in ("l_w", "e") else start / BOUND_FACTOR, start * BOUND_FACTOR):
+            if abs(v - bound) <= ON_BOUND * abs(start):
+                return Verdict(False, f"{name} = {v:.4g} is on the search bound {bound:.4g}: the "
+                                      f"data did not place it", err, pulse)
+    if "force" in result.residual_rms and math.isfinite(pulse) and pulse > 0.0:
+        if err > MODEL_ERROR_LIMIT * pulse:
+            return Verdict(False, f"the model does not explain the drop: model error {err * 1e3:.3g} mN "
+                                  f"> {MODEL_ERROR_LIMIT:g} x the pulse height {pulse * 1e3:.4g} mN",
+                           err, pulse)
+    return Verdict(True, "", err, pulse)
