@@ -5,8 +5,9 @@ sensor's noise means the model, its first guess or its structure is wrong. The r
 :func:`assess` on a force log:
 
 - every fitted value and every residual is finite;
-- no physical parameter sits on a bound of the search (``BOUND_FACTOR`` x the starting value,
-  or 0): the data did not place it, the search ran out;
+- no physical parameter that the fit calls determined sits on a bound of the search
+  (``BOUND_FACTOR`` x the starting value, or 0): the search ran out before the data placed it
+  (one flagged not determined is only left out, :attr:`FitResult.flags`);
 - the model error, the residual's RMS above the sensor's own noise in quadrature,
   √(rms² − σ²), is at most :data:`MODEL_ERROR_LIMIT` of the height of the bottom pulses (their
   median peak above the fall level). A pure multiple of the noise is the wrong form: the
@@ -76,13 +77,13 @@ def assess(result, problem: Problem) -> Verdict:
     bad = [n for n, v in values.items() if not math.isfinite(v)]
     if bad or not all(math.isfinite(v) for v in result.residual_rms.values()):
         return Verdict(False, f"the fit is not finite ({', '.join(bad) or 'residual'})", err, pulse)
-    for name in (n for n in result.names if n in PHYSICAL):
+    for name in (n for n in result.names if n in PHYSICAL and not result.flags.get(n)):
         start = result.initial[name]
         v = values[name]
         for bound in (0.0 if name in ("l_w", "e") else start / BOUND_FACTOR, start * BOUND_FACTOR):
             if abs(v - bound) <= ON_BOUND * abs(start):
                 return Verdict(False, f"{name} = {v:.4g} is on the search bound {bound:.4g}: the "
-                                      f"data did not place it", err, pulse)
+                                      f"search ran out before the data placed it", err, pulse)
     if "force" in result.residual_rms and math.isfinite(pulse) and pulse > 0.0:
         if err > MODEL_ERROR_LIMIT * pulse:
             return Verdict(False, f"the model does not explain the drop: model error {err * 1e3:.3g} mN "

@@ -251,6 +251,36 @@ def _params(res) -> dict:
     return params
 
 
+def _result(res, verdict, release: dict, profiles: dict, cfg: Config) -> dict:
+    """The JSON of a fit: the verdict, the parameters and everything behind them."""
+    return {
+        "identified": verdict.accepted,
+        "reason": verdict.reason,
+        "model_error": verdict.model_error,
+        "pulse_height": verdict.pulse_height,
+        "params": _params(res),
+        "fixed": {k: float(v) for k, v in res.fixed.items()},
+        "correlation": {"order": list(res.names), "matrix": np.nan_to_num(res.correlation).tolist()},
+        "residual_rms": res.residual_rms,
+        "noise_sigma": res.sigma,
+        "sensor_sigma": res.sensor_sigma,
+        "misfit": res.misfit(),
+        "excluded": res.excluded,
+        "stages": res.stages,
+        "n_samples": res.n_samples,
+        "identifiable": dict(res.identifiable),
+        "release": release,
+        "profile": profiles,
+        "model": {"theta_s": "held", "hand": "fixed", "variant": cfg.model.variant,
+                  "dt": cfg.model.dt},
+        "optimizer": res.optimizer,
+        "loss": res.loss,
+        "model_evaluations": res.nfev,
+        "message": res.message,
+        "files": {},
+    }
+
+
 def _refused(reason: str) -> dict:
     """The result of a fit that could not be made: one line on stderr, exit code 1."""
     print(f"yoyo identify: refused: {reason}", file=sys.stderr)
@@ -284,32 +314,7 @@ def run(args, cfg: Config) -> dict:
     release = {"t0": float(res.values().get("t0", t0)), "source": source, "hold": hold}
     profiles = _profiles(args, problem, res)
     print_table(res, release)
-    result = {
-        "identified": verdict.accepted,
-        "reason": verdict.reason,
-        "model_error": verdict.model_error,
-        "pulse_height": verdict.pulse_height,
-        "params": _params(res),
-        "fixed": {k: float(v) for k, v in res.fixed.items()},
-        "correlation": {"order": list(res.names), "matrix": np.nan_to_num(res.correlation).tolist()},
-        "residual_rms": res.residual_rms,
-        "noise_sigma": res.sigma,
-        "sensor_sigma": res.sensor_sigma,
-        "misfit": res.misfit(),
-        "excluded": res.excluded,
-        "stages": res.stages,
-        "n_samples": res.n_samples,
-        "identifiable": dict(res.identifiable),
-        "release": release,
-        "profile": profiles,
-        "model": {"theta_s": "held", "hand": "fixed", "variant": cfg.model.variant,
-                  "dt": cfg.model.dt},
-        "optimizer": res.optimizer,
-        "loss": res.loss,
-        "model_evaluations": res.nfev,
-        "message": res.message,
-        "files": {},
-    }
+    result = _result(res, verdict, release, profiles, cfg)
     if not verdict.accepted:
         print(f"yoyo identify: refused: {verdict.reason}", file=sys.stderr)
         result["exit_code"] = 1
