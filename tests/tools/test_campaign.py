@@ -128,7 +128,10 @@ def test_bad_spec_on_the_command_line_is_exit_2_and_writes_nothing(tmp_path, cap
     assert err.startswith("yoyo: error: ") and "relative: 2 is out of range" in err and "\n" not in err
     assert not out.exists()
     assert main(["campaign", "run", "no-such-spec", "--out", str(out)]) == 2
-    assert "no such shipped spec, choose one of mismatch, sensor-faults, smoke" in capsys.readouterr().err
+    shipped = sorted(p.stem for p in (Path(import_module("yoyo.configs").__file__).parent / "campaigns")
+                     .glob("*.yaml"))
+    assert {"mismatch", "new-yoyo", "sensor-faults", "sensor-path", "smoke"} <= set(shipped)
+    assert f"no such shipped spec, choose one of {', '.join(shipped)}" in capsys.readouterr().err
     assert main(["campaign", "status", str(tmp_path)]) == 2
     assert "not a campaign directory" in capsys.readouterr().err
     assert main(["campaign", "status", str(tmp_path), "--set", "yoyo.J=1"]) == 2
