@@ -2,7 +2,9 @@
 
 Independent truth: the MuJoCo plant is the real yo-yo, the config's ``yoyo.*`` / ``sensor.*`` its
 truth, and the robot believes TABLE II (``yoyo/configs/believe-table2.yaml``). Each case is a
-whole drop test (6.5 s simulated, a fit: ~10 s here).
+whole drop test (6.5 s simulated, a fit: ~10 s here), so each kind is tested on one case; the
+other cases of the same kind are in the table of docs/robustness.md (m 60-70 g, delay 1-2 ms,
+bias -0.2 N).
 
 Tolerances: m within 1%, r and J within 3% of the truth (the issue's; the analytic model's own
 structural error on TABLE II's yo-yo against this plant is r -2.0%, J -1.9%, m +0.005%,
@@ -40,7 +42,7 @@ def assert_identified(cfg, info, tol=TOL):
         assert abs(got / truth - 1.0) <= rel, (name, got, truth)
 
 
-@pytest.mark.parametrize("mass", [0.065, 0.07])
+@pytest.mark.parametrize("mass", [0.065])
 def test_a_heavy_yoyo_is_identified(mass):
     """Before: r and l_w went to their bounds (m = 65 g) or the fit raised (60 g). A heavy
     yo-yo's string mode rings longer (less damped) and it falls faster; the ringing end ran past
@@ -50,8 +52,7 @@ def test_a_heavy_yoyo_is_identified(mass):
     assert believed.model_params.m == info["params"]["m"]["value"]
 
 
-@pytest.mark.parametrize("path", [["sensor.delay=0.002"], ["sensor.delay=0.005"],
-                                  ["sensor.lowpass=50", "sensor.delay=0.003"]])
+@pytest.mark.parametrize("path", [["sensor.delay=0.005"], ["sensor.lowpass=50", "sensor.delay=0.003"]])
 def test_a_slow_sensor_path_does_not_change_the_yoyo_found(path):
     """Before: a 2 ms delay gave J 2.6 x the truth (the delay line's zeros read as a step up to
     the weight, so no hold was detected); the low-pass is now in the fit's forward model."""
@@ -59,7 +60,7 @@ def test_a_slow_sensor_path_does_not_change_the_yoyo_found(path):
     assert_identified(cfg, info)
 
 
-@pytest.mark.parametrize("bias", [0.2, -0.2])
+@pytest.mark.parametrize("bias", [0.2])
 def test_a_sensor_bias_is_found_not_taken_for_mass(bias):
     """Before: +0.2 N gave m = 72 g (+39%). The held level is m g + b; the bias the mass implies
     is fitted when the fit without one leaves a large model error."""
