@@ -50,7 +50,6 @@ def drop_log(cfg: Config, plant: str = "mujoco") -> dict[str, np.ndarray]:
         s = rec["samples"]
         t, tension = s["t"], s["tension"]
     else:
-
         from yoyo.observer.analytic.compiled import simulate_fast
         from yoyo.observer.analytic.dynamics import YoyoModel
 
@@ -102,7 +101,7 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
                      "n_samples": int(log["t"].size)}
     best = min(fits, key=lambda v: fits[v][0].residual_rms["force"])
     res, found, verdict = fits[best]
-    overrides = {f"model.params.{n}": v for n, (v, _) in found.items() if n != "b"}
+    overrides = {f"model.params.{n}": v for n, (v, _) in found.items()}
     overrides["model.variant"] = best
     offset = bias(res.problem, res.values().get("m", cfg.model_params.m))
     if offset:
@@ -131,18 +130,22 @@ def _fit_variants(cfg: Config, log: dict, t0: float, hold: float) -> dict:
     """{variant: (FitResult, believed {name: (value, std)}, Verdict)} of the structures fitted:
     ``model.variant``, and the others when it fits poorly (``observer.calibration_model =
     best``, :data:`RESIDUAL_NOISE_FACTOR`). A structure whose fit fails is left out."""
-    variant = cfg.model.variant
-    fits = {}
-    for v in (variant, *(o for o in MODEL_VARIANTS if o != variant)):
-        if v != variant and (cfg.observer.calibration_model != "best" or (
-                variant in fits and fits[variant][0].residual_rms["force"]
-                <= RESIDUAL_NOISE_FACTOR * cfg.sensor.noise)):
-            break
+
+    def fit_variant(v: str) -> None:
         try:
-            fits[v] = _fit_drop(cfg if v == variant else cfg.with_overrides({"model.variant": v}),
+            fits[v] = _fit_drop(cfg if v == cfg.model.variant else cfg.with_overrides({"model.variant": v}),
                                 log, t0, hold)
         except (ValueError, ArithmeticError, np.linalg.LinAlgError):   # the fit failed: no evidence
-            continue
+            pass
+
+    variant = cfg.model.variant
+    fits: dict = {}
+    fit_variant(variant)
+    poor = (variant not in fits
+            or fits[variant][0].residual_rms["force"] > RESIDUAL_NOISE_FACTOR * cfg.sensor.noise)
+    if cfg.observer.calibration_model == "best" and poor:
+        for other in (o for o in MODEL_VARIANTS if o != variant):
+            fit_variant(other)
     return fits
 
 
@@ -152,12 +155,12 @@ def _fit_drop(cfg: Config, log: dict, t0: float, hold: float):
     from yoyo.observer.identify import (
         FLAG_REL_HALF_WIDTH,
         PHYSICAL,
-        RELEASE_GUARD,
         Z95,
         Channel,
         Problem,
         assess,
         fit,
+        held_level,
         identifiable_default,
     )
 
@@ -166,11 +169,11 @@ def _fit_drop(cfg: Config, log: dict, t0: float, hold: float):
     names = identifiable_default(problem)
     res = fit(problem, names)
     verdict = assess(res, res.problem)
-    if hold and verdict.model_error > BIAS_TRIGGER * verdict.pulse_height:
+    level = held_level(problem.channels[0], t0) if hold else None
+    if level is not None and verdict.model_error > BIAS_TRIGGER * verdict.pulse_height:
         # a sensor bias reads as weight while held (m g + b) and lifts the whole fall: fit again
         # with the bias the mass implies, and keep it if it explains the drop clearly better
-        held = log["force"][log["t"] < t0 - RELEASE_GUARD]
-        with_b = fit(replace(problem, held_level=float(np.median(held))), names)
+        with_b = fit(replace(problem, held_level=level), names)
         verdict_b = assess(with_b, with_b.problem)
         if verdict_b.model_error < BIAS_GAIN * verdict.model_error:
             res, verdict = with_b, verdict_b

@@ -68,7 +68,10 @@ def calibrate_one(truth: dict, extra: list[str]) -> dict:
     except (ConfigError, ValueError, ArithmeticError) as exc:   # recorded, not raised: a finding
         row.update(status="error", reason=" ".join(f"{type(exc).__name__}: {exc}".split()))
         return row
-    row.update(status=info.get("status", "accepted"), reason=info.get("reason", ""),
+    if "variant" not in info:                                   # no structure could be fitted
+        row.update(status=info["status"], reason=info["reason"])
+        return row
+    row.update(status=info["status"], reason=info["reason"],
                variant=info["variant"], residual_rms=info["residual_rms"]["force"],
                model_error=info["model_error"], pulse_height=info["pulse_height"],
                params={k: v["value"] for k, v in info["params"].items()})
@@ -82,8 +85,8 @@ def format_row(i: int, row: dict) -> str:
     t = row["truth"]
     head = (f"| {i} | {t['m'] * 1e3:.1f} | {t['r'] * 1e3:.2f} | {t['J'] * 1e5:.2f} | "
             f"{t['l'] * 1e3:.0f} | {t['l_w'] * 1e3:.2f} | {t['e'] * 1e4:.1f} |")
-    if row["status"] == "error":
-        return head + f" — | — | — | — | — | error: {row['reason']} |"
+    if "variant" not in row:
+        return head + f" — | — | — | — | — | {row['status']}: {row['reason']} |"
     e = row["error"]
     errs = " | ".join(f"{100 * e[k]:+.2f}" if k in e else "—" for k in ("m", "r", "J"))
     verdict = ("within" if row["within"] else "OUTSIDE") + f", {row['status']}"

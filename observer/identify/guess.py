@@ -315,15 +315,22 @@ def _guess_string_mode(problem: Problem, names: list[str], guess: dict, notes: d
             notes[k] = "ringing after the release" if mode is not None else "default"
 
 
+def held_level(c: Channel, t0: float) -> float | None:
+    """The force read while the yo-yo hung held at rest before the release ``t0`` [N]: the
+    median of the samples before t0 - :data:`RELEASE_GUARD` (None with fewer than 3)."""
+    held = c.value[c.t < t0 - RELEASE_GUARD]
+    return float(np.median(held)) if held.size >= 3 else None
+
+
 def _guess_mass_and_radius(problem: Problem, names: list[str], guess: dict, notes: dict) -> None:
     """m from the static weight while held, r from the depth of the bottoms, into ``guess``."""
     p = problem.params
     fc, mc = problem.channel("force"), problem.channel("y")
     t0 = problem.t0
     if "m" in names and fc is not None and problem.hold:
-        held = fc.value[fc.t < t0 - RELEASE_GUARD]
-        if held.size >= 3:
-            guess["m"] = float(np.median(held)) / p.g
+        level = held_level(fc, t0)
+        if level is not None:
+            guess["m"] = level / p.g
             notes["m"] = "static weight while held"
     if "r" in names and mc is not None:
         r = -float(np.min(mc.value[mc.t >= t0])) - p.l

@@ -171,7 +171,6 @@ def flag_undetermined(names, value, std, F) -> dict:
         elif n == "t0":
             flags[n] = f"95% half-width {hw:.3g} s > {FLAG_T0_HALF_WIDTH:g} s" \
                 if hw > FLAG_T0_HALF_WIDTH else ""
-
         else:
             rel = hw / abs(v) if v != 0 else math.inf
             flags[n] = f"95% half-width {rel:.0%} of the value > {FLAG_REL_HALF_WIDTH:.0%}" \

@@ -281,10 +281,13 @@ def _result(res, verdict, release: dict, profiles: dict, cfg: Config) -> dict:
     }
 
 
-def _refused(reason: str) -> dict:
-    """The result of a fit that could not be made: one line on stderr, exit code 1."""
+def _refused(reason: str, result: dict | None = None) -> dict:
+    """``result`` (default: a fit that could not be made) refused: one line on stderr, exit
+    code 1."""
     print(f"yoyo identify: refused: {reason}", file=sys.stderr)
-    return {"identified": False, "reason": reason, "params": {}, "files": {}, "exit_code": 1}
+    result = {"identified": False, "reason": reason, "params": {}, "files": {}} if result is None else result
+    result["exit_code"] = 1
+    return result
 
 
 def run(args, cfg: Config) -> dict:
@@ -315,10 +318,8 @@ def run(args, cfg: Config) -> dict:
     profiles = _profiles(args, problem, res)
     print_table(res, release)
     result = _result(res, verdict, release, profiles, cfg)
-    if not verdict.accepted:
-        print(f"yoyo identify: refused: {verdict.reason}", file=sys.stderr)
-        result["exit_code"] = 1
-        return result                          # no overlay: a refused fit is not a yo-yo to believe
+    if not verdict.accepted:                   # no overlay: a refused fit is not a yo-yo to believe
+        return _refused(verdict.reason, result)
     if args.out:
         sources = " and ".join(x for x in (args.mocap, args.force) if x)
         text = overlay_yaml(res, sources)
