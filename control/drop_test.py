@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import fields, replace
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from yoyo.config import Config, ConfigError, ModelConfig
 
@@ -95,7 +96,10 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
 
     log = drop_log(cfg, plant)
     t0, hold = detect_release(log["t"], log["force"])
-    fits = _fit_variants(cfg, log, t0, hold)
+    # one BLAS thread: the fit's algebra is (samples x 6); a second thread doubled the CPU it
+    # used for the same wall time and the same bits (measured: 2.4 s wall, 4.5 s CPU -> 2.5 s)
+    with threadpool_limits(limits=1, user_api="blas"):
+        fits = _fit_variants(cfg, log, t0, hold)
     if not fits:
         return cfg, {"status": "refused", "reason": "no model structure could be fitted to the drop",
                      "n_samples": int(log["t"].size)}

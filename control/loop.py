@@ -29,7 +29,7 @@ from yoyo.config import Config, ConfigError
 from yoyo.control.faults import fault_hooks
 from yoyo.control.hooks import Hook, Progress, StopRules, StopRun
 from yoyo.control.robot import Robot
-from yoyo.twin.base import Plant, PlantError, Reading
+from yoyo.twin.base import Plant, PlantError, Reading, servo_feedforward
 
 __all__ = ["ClosedLoop", "RunResult", "make_plant", "control_substeps", "run_closed_loop", "summarize"]
 
@@ -92,6 +92,7 @@ class ClosedLoop:
             from yoyo.control.drop_test import self_calibrate
 
             robot_cfg, calibration = self_calibrate(cfg, plant)
+            p.set_hand_feedforward(servo_feedforward(robot_cfg))   # the servo holds what it found
         loop = cls(p, Robot(robot_cfg, dt), cfg, list(fault_hooks(cfg, dt)) + list(hooks))
         loop.calibration = calibration
         return loop

@@ -16,7 +16,7 @@ from yoyo.config import Config
 from yoyo.observer.analytic.dynamics import Phase, YoyoModel
 from yoyo.observer.analytic.events import EventRecorder
 from yoyo.observer.analytic.trajectory import derivative, rk4_advance, scan_step
-from yoyo.twin.base import PlantError, Reading
+from yoyo.twin.base import PlantError, Reading, servo_feedforward
 from yoyo.twin.sensor import ForceSensor
 
 __all__ = ["AnalyticPlant"]
@@ -38,6 +38,7 @@ class AnalyticPlant:
         self.cfg = cfg
         self.model = YoyoModel(cfg.yoyo, replace(cfg.model, theta_s="held"),
                                replace(cfg.hand, mode="force"))
+        self.model.feedforward = servo_feedforward(cfg)     # the servo carries the believed weight
         self._dt = cfg.plant.timestep
         self.sensor = ForceSensor(cfg)
         self.reset()
@@ -61,6 +62,10 @@ class AnalyticPlant:
 
     def set_hand_force(self, force: float) -> None:
         self.model.u_y = float(force)
+        self.k, self._tension = derivative(self.model, self.t, self.x)
+
+    def set_hand_feedforward(self, weight: float) -> None:
+        self.model.feedforward = float(weight)
         self.k, self._tension = derivative(self.model, self.t, self.x)
 
     def step(self, n: int = 1) -> None:

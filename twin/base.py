@@ -28,7 +28,16 @@ import numpy as np
 from yoyo.observer.analytic.dynamics import Phase
 from yoyo.observer.analytic.events import EventRecorder
 
-__all__ = ["Plant", "PlantError", "Reading", "Phase"]
+__all__ = ["Plant", "PlantError", "Reading", "Phase", "servo_feedforward"]
+
+
+def servo_feedforward(cfg) -> float:
+    """The static weight the hand's holding servo adds, (m + m_t) g of what the robot believes
+    (``model.params``; after a drop calibration, the identified m) [N]; 0 without
+    ``hand.feedforward``. The robot's hand knows its own slide (m_t) but not the true yo-yo: a
+    belief off by Δm lets the hand sag by Δm g / ``hand.kp`` while it holds."""
+    p = cfg.model_params
+    return (p.m + p.m_t) * p.g if cfg.hand.feedforward else 0.0
 
 
 class PlantError(RuntimeError):
@@ -78,6 +87,10 @@ class Plant(Protocol):
     def set_hand_force(self, force: float) -> None:
         """The controller's vertical force on the hand beyond the holding servo [N], held
         until the next call."""
+
+    def set_hand_feedforward(self, weight: float) -> None:
+        """The static weight the holding servo carries [N]: the robot's belief of (m + m_t) g
+        (:func:`servo_feedforward`), never the true yo-yo's."""
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` timesteps; raise :class:`PlantError` if the plant became untrustworthy."""

@@ -35,7 +35,7 @@ import numpy as np
 from yoyo.config import Config
 from yoyo.observer.analytic.dynamics import Phase, Spool
 from yoyo.observer.analytic.events import EventRecorder
-from yoyo.twin.base import PlantError, Reading
+from yoyo.twin.base import PlantError, Reading, servo_feedforward
 from yoyo.twin.mjcf import PHASE_EQUALITIES, build_model
 from yoyo.twin.sensor import ForceSensor
 
@@ -139,7 +139,7 @@ class MujocoPlant:
         self._u_fric = m.actuator("spin_friction").id
         self._u_servo = m.actuator("hand_servo").id if self.enabled.hand_free else None
         self._u_force = m.actuator("hand_force").id if self.enabled.hand_free else None
-        self._ff = (y.m + y.m_t) * y.g if cfg.hand.feedforward else 0.0
+        self._ff = servo_feedforward(cfg)
         self._s_force = m.sensor_adr[m.sensor("string_force").id]
         self._site_top = m.site("string_top").id
         self._site_end = m.site("string_end").id
@@ -280,6 +280,11 @@ class MujocoPlant:
         self.hand_force_command = float(force)
         if self._u_force is not None:
             self._ctrl[self._u_force] = self._ff + self.hand_force_command
+
+    def set_hand_feedforward(self, weight: float) -> None:
+        """The static weight the holding servo carries [N] (the robot's belief)."""
+        self._ff = float(weight)
+        self.set_hand_force(self.hand_force_command)
 
     # -- stepping -------------------------------------------------------------------------------
 

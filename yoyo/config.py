@@ -241,7 +241,8 @@ class HandConfig:
     kd: float = _check(nonnegative, 6.0, "holding servo damping [N s/m] (hand/yo-yo mode ~12 Hz, "
                        "damping ratio ~0.7)")
     feedforward: bool = _check(_boolean, True,
-                               "servo adds the static weight (m + m_t) g, as a robot would")
+                               "servo adds the static weight (m + m_t) g the robot believes "
+                               "(model.params, or what its drop calibration found)")
 
 
 @dataclass(frozen=True)

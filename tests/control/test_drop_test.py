@@ -62,3 +62,24 @@ def test_the_covariance_jacobian_does_not_step_below_a_lower_bound():
     assert J[0, 1] == pytest.approx(6.0, rel=1e-9)
     with pytest.raises(ValueError):
         jacobian(fun, z, step=1e-6)                          # central: sqrt(-h)
+
+
+def test_the_hand_servo_carries_the_weight_the_robot_believes_not_the_true_one():
+    """No truth leaks into the robot (issue 19): the holding servo's feedforward is (m + m_t) g of
+    the belief (model.params), and after a drop calibration of the identified m. The yo-yo here
+    weighs 65 g while the robot is told 52 g; the drop (analytic plant: the observer's own model,
+    so the fit is exact) finds 65 g."""
+    from yoyo.control.loop import ClosedLoop
+    from yoyo.twin.analytic_plant import AnalyticPlant
+    from yoyo.twin.mujoco_plant import MujocoPlant
+
+    cfg = load_config(overrides=["yoyo.m=0.065", "model.params.m=0.052", "observer.calibration=none"])
+    g, m_t = cfg.yoyo.g, cfg.yoyo.m_t
+    mj = MujocoPlant(cfg, hand_mode="force")
+    mj.set_hand_force(0.0)
+    assert mj.data.ctrl[mj.model.actuator("hand_force").id] == pytest.approx((0.052 + m_t) * g, rel=1e-12)
+    assert AnalyticPlant(cfg).model.feedforward == pytest.approx((0.052 + m_t) * g, rel=1e-12)
+    loop = ClosedLoop.from_config(cfg.with_overrides({"observer.calibration": "drop"}), plant="analytic")
+    m_found = loop.calibration["params"]["m"]["value"]
+    assert m_found == pytest.approx(0.065, rel=1e-3)
+    assert loop.plant.model.feedforward == pytest.approx((m_found + m_t) * g, rel=1e-12)
