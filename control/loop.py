@@ -31,7 +31,8 @@ from yoyo.control.hooks import Hook, Progress, StopRules, StopRun
 from yoyo.control.robot import Robot
 from yoyo.twin.base import Plant, PlantError, Reading, servo_feedforward
 
-__all__ = ["ClosedLoop", "RunResult", "make_plant", "control_substeps", "run_closed_loop", "summarize"]
+__all__ = ["ClosedLoop", "RunResult", "make_plant", "control_substeps", "run_closed_loop", "summarize",
+           "true_yoyo", "TRUTH_KEYS"]
 
 
 def make_plant(cfg: Config, plant: str = "mujoco") -> Plant:
@@ -160,7 +161,8 @@ class ClosedLoop:
         result = RunResult(plant=self.plant.name, duration=duration, status=status, reason=reason,
                            records=list(self.robot.records), truth_bottoms=self.plant.events.bottoms,
                            truth_apexes=self.plant.events.apexes, E_d=self.robot.controller.E_d,
-                           t_end=self.plant.time, calibration=self.calibration)
+                           t_end=self.plant.time, calibration=self.calibration,
+                           truth_yoyo=true_yoyo(self.cfg))
         for h in run_hooks:
             h.finish(self, result)
         return result
@@ -173,7 +175,8 @@ class RunResult:
     ``to_json()`` is the ``yoyo run`` JSON (DESIGN §5): ``status``, ``reason``, ``bottoms``
     (each with the estimate ``theta_dot_est``, ``V``, and the true ``theta_dot`` and
     ``theta_dot_error`` where a true bottom lies within 0.2 s), ``apexes``, event counts,
-    ``E_d`` [J], ``t_end`` (when the run stopped) [s] and a ``summary``.
+    ``E_d`` [J], ``t_end`` (when the run stopped) [s], ``truth_yoyo`` (the true yo-yo's
+    parameters, ground truth the robot never reads) and a ``summary``.
     """
 
     plant: str
@@ -186,6 +189,7 @@ class RunResult:
     E_d: float | None = None
     t_end: float = 0.0
     calibration: dict | None = None
+    truth_yoyo: dict | None = None
 
     def bottoms(self) -> list[dict]:
         """The accepted bottom events, matched to the plant's true bottoms."""
@@ -218,8 +222,19 @@ class RunResult:
                   "true_bottoms": len(self.truth_bottoms), "E_d": self.E_d, "t_end": self.t_end}
         if self.calibration is not None:
             result["calibration"] = self.calibration
+        if self.truth_yoyo is not None:
+            result["truth_yoyo"] = self.truth_yoyo
         result["summary"] = summarize(result)
         return result
+
+
+#: The true yo-yo's parameters a run records as ground truth (``truth_yoyo``), SI.
+TRUTH_KEYS = ("m", "r", "l_w", "J", "e", "l")
+
+
+def true_yoyo(cfg: Config) -> dict:
+    """The true yo-yo (``yoyo.*``) as the run JSON records it: {name: value} of :data:`TRUTH_KEYS`."""
+    return {k: float(getattr(cfg.yoyo, k)) for k in TRUTH_KEYS}
 
 
 def summarize(result: dict) -> dict:

@@ -57,7 +57,14 @@ from yoyo.observer.identify.problem import (
     string_filter,
 )
 from yoyo.observer.identify.solver import FitResult, check_names, fit
-from yoyo.observer.identify.verdict import MODEL_ERROR_LIMIT, Verdict, assess, pulse_height
+from yoyo.observer.identify.verdict import (
+    MODEL_ERROR_LIMIT,
+    WEIGHT_TOLERANCE,
+    Verdict,
+    assess,
+    pulse_height,
+    weight_mismatch,
+)
 
 __all__ = ["PARAMETERS", "PHYSICAL", "STRING_MODE", "UNITS", "IdentifyError", "Channel", "Problem",
            "FitResult", "predict", "simulate_release", "string_filter", "sensor_lowpass", "bias", "fit",
@@ -66,5 +73,5 @@ __all__ = ["PARAMETERS", "PHYSICAL", "STRING_MODE", "UNITS", "IdentifyError", "C
            "profile_interval", "noise_from_differences", "FLAG_REL_HALF_WIDTH", "FLAG_T0_HALF_WIDTH",
            "NULL_EIGENVALUE", "NULL_COMPONENT", "Z95", "HAND_FIXED_TOL", "RELEASE_GUARD",
            "RING_WINDOW", "bottoms_force", "bottoms_mocap", "data_bottoms", "ringing_end",
-           "string_mode_guess", "held_level", "MODEL_ERROR_LIMIT", "Verdict", "assess",
-           "pulse_height"]
+           "string_mode_guess", "held_level", "MODEL_ERROR_LIMIT", "WEIGHT_TOLERANCE", "Verdict", "assess",
+           "pulse_height", "weight_mismatch"]

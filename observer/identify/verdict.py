@@ -24,14 +24,20 @@ import math
 
 import numpy as np
 
-from yoyo.observer.identify.guess import data_bottoms, ringing_end
+from yoyo.observer.identify.guess import data_bottoms, held_level, ringing_end
 from yoyo.observer.identify.problem import BOUND_FACTOR, PHYSICAL, Problem
 
-__all__ = ["MODEL_ERROR_LIMIT", "Verdict", "assess", "pulse_height", "model_error"]
+__all__ = ["MODEL_ERROR_LIMIT", "WEIGHT_TOLERANCE", "weight_mismatch", "Verdict", "assess", "pulse_height",
+           "model_error"]
 
-#: largest model error believed, as a fraction of the bottom pulses' height [-] (the derivation:
-#: docs/identify.md, "The guard")
-MODEL_ERROR_LIMIT = 0.05
+#: largest model error believed, as a fraction of the bottom pulses' height [-]. Derived from the
+#: drops across the domain (docs/identify.md, "The guard"): right fits left up to 9.4% (heavy,
+#: fast yo-yos whose string snaps at each bottom), the wrong ones 11.2-31%; checked on held-out
+#: yo-yos (another seed of the sweep), not tuned on them.
+MODEL_ERROR_LIMIT = 0.10
+#: largest |m g - held level| / held level believed when no sensor bias is fitted [-] (the
+#: identification's own tolerance on m)
+WEIGHT_TOLERANCE = 0.01
 #: a value within this relative distance of a search bound is "on the bound" [-]
 ON_BOUND = 1e-3
 
@@ -66,6 +72,17 @@ def model_error(rms: float, sigma: float) -> float:
     return math.sqrt(max(rms * rms - sigma * sigma, 0.0))
 
 
+def weight_mismatch(values: dict, problem: Problem, t0: float) -> float | None:
+    """(m g - held level) / held level of a force log with a hold and no fitted bias (None
+    otherwise: no hold, no m, or the bias is fitted and takes up the difference by definition)."""
+    fc = problem.channel("force")
+    if fc is None or not problem.hold or problem.held_level is not None:
+        return None
+    level = held_level(fc, t0)
+    m = values.get("m", problem.params.m)
+    return None if not level else (m * problem.params.g - level) / level
+
+
 def assess(result, problem: Problem) -> Verdict:
     """Whether ``result`` (a :class:`~yoyo.observer.identify.solver.FitResult` of ``problem``)
     is to be believed; see the module doc for the rule."""
@@ -84,6 +101,10 @@ def assess(result, problem: Problem) -> Verdict:
             if abs(v - bound) <= ON_BOUND * abs(start):
                 return Verdict(False, f"{name} = {v:.4g} is on the search bound {bound:.4g}: the "
                                       f"search ran out before the data placed it", err, pulse)
+    weight = weight_mismatch(values, problem, t0)
+    if weight is not None and abs(weight) > WEIGHT_TOLERANCE:
+        return Verdict(False, f"the fitted mass does not carry the held weight: m g is {weight:+.1%} of "
+                              f"the force read while held (> {WEIGHT_TOLERANCE:.0%})", err, pulse)
     if "force" in result.residual_rms and math.isfinite(pulse) and pulse > 0.0:
         if err > MODEL_ERROR_LIMIT * pulse:
             return Verdict(False, f"the model does not explain the drop: model error {err * 1e3:.3g} mN "

@@ -83,3 +83,20 @@ def test_the_hand_servo_carries_the_weight_the_robot_believes_not_the_true_one()
     m_found = loop.calibration["params"]["m"]["value"]
     assert m_found == pytest.approx(0.065, rel=1e-3)
     assert loop.plant.model.feedforward == pytest.approx((m_found + m_t) * g, rel=1e-12)
+
+
+def test_the_weight_rule_reads_the_mass_off_the_hold():
+    """The guard's weight rule against the statics of the hold: on a drop log of TABLE II's
+    yo-yo (analytic plant, 5 mN noise over 0.5 s of hold: the level to ~0.3 mN), the true m
+    carries the held weight to well within WEIGHT_TOLERANCE, and an m 2% off is 2% off."""
+    from yoyo.control.drop_test import drop_log
+    from yoyo.observer.identify import WEIGHT_TOLERANCE, Channel, Problem, detect_release, weight_mismatch
+
+    cfg = load_config()
+    log = drop_log(cfg, plant="analytic")
+    t0, hold = detect_release(log["t"], log["force"])
+    problem = Problem([Channel("force", log["t"], log["force"])], cfg.model_params, cfg.model, cfg.hand,
+                      t0=t0, hold=hold)
+    m = cfg.yoyo.m
+    assert abs(weight_mismatch({"m": m}, problem, t0)) < 0.1 * WEIGHT_TOLERANCE
+    assert weight_mismatch({"m": 1.02 * m}, problem, t0) == pytest.approx(0.02, abs=0.001)

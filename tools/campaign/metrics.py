@@ -11,11 +11,24 @@ import math
 
 import numpy as np
 
-__all__ = ["METRIC_COLUMNS", "N_SKIP_ERROR", "scenario_metrics"]
+__all__ = ["METRIC_COLUMNS", "N_SKIP_ERROR", "CALIBRATION_TOLERANCE", "OBSERVER_LOST_ERROR", "LOSS_CLASSES",
+           "scenario_metrics", "calibration_error", "loss_class"]
 
 #: Bottoms skipped before the θ̇ error statistics (the observer's transient), as in
 #: :func:`yoyo.control.loop.summarize` ("after the 3rd event").
 N_SKIP_ERROR = 3
+
+#: A drop calibration is right when each of these parameters is within its relative tolerance of
+#: the true yo-yo (the identification issue's: m 1%, r and J 3%); ``calibration_error`` is the
+#: largest |believed / true - 1| / tolerance (> 1: wrong).
+CALIBRATION_TOLERANCE = {"m": 0.01, "r": 0.03, "J": 0.03}
+#: A lost run whose observer had |θ̇ error| above this at any of its last :data:`LAST_BOTTOMS`
+#: matched bottoms lost the yo-yo in the observer (2.5x the 2% the single runs are held to);
+#: below it, the observer knew the yo-yo and the controller lost it.
+OBSERVER_LOST_ERROR = 0.05
+LAST_BOTTOMS = 5
+#: Why a run that is not ok ended, in the order the rules are tried (:func:`loss_class`).
+LOSS_CLASSES = ("plant", "calibration refused", "calibration wrong", "observer lost", "controller")
 
 #: (column, SQL type, description with unit) of every metric, in table order.
 METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
@@ -35,6 +48,10 @@ METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("rejected_events", "INTEGER", "bottom events the observer's gate rejected"),
     ("self_induced_events", "INTEGER", "pulses the robot attributed to its own hand"),
     ("final_V", "REAL", "V at the last used bottom [J^2, or - with control.xi=deficit]"),
+    ("calibration_status", "TEXT", "the drop self-calibration: accepted | refused | none (not made)"),
+    ("calibration_error", "REAL", "max over m, r, J of |believed / true - 1| / tolerance (m 1%, r and J "
+                                  "3%) of an accepted calibration (> 1: wrong) [-]"),
+    ("loss_class", "TEXT", "not ok: " + " | ".join(LOSS_CLASSES) + "; null when ok"),
 )
 
 
@@ -84,4 +101,39 @@ def scenario_metrics(result: dict) -> dict:
         "rejected_events": int(result.get("rejected_events", 0)),
         "self_induced_events": int(result.get("self_induced_events", 0)),
         "final_V": _float(s.get("final_V")),
+        "calibration_status": str((result.get("calibration") or {}).get("status", "none")),
+        "calibration_error": _float(calibration_error(result)),
+        "loss_class": None if ok else loss_class(result),
     }
+
+
+def calibration_error(result: dict) -> float | None:
+    """The accepted calibration's largest relative error against the run's true yo-yo, in units
+    of :data:`CALIBRATION_TOLERANCE` (None without an accepted calibration or a recorded truth)."""
+    cal, truth = result.get("calibration") or {}, result.get("truth_yoyo")
+    if cal.get("status") != "accepted" or not truth:
+        return None
+    found = cal.get("params", {})
+    errs = [abs(found[n]["value"] / truth[n] - 1.0) / tol for n, tol in CALIBRATION_TOLERANCE.items()
+            if n in found and truth.get(n)]
+    return max(errs) if errs else None
+
+
+def loss_class(result: dict) -> str:
+    """Why a run that is not ok ended: the first of :data:`LOSS_CLASSES` whose rule holds —
+    the plant raised; the calibration was refused; it was accepted but wrong
+    (:func:`calibration_error` > 1); the observer's |θ̇ error| exceeded
+    :data:`OBSERVER_LOST_ERROR` at one of its last matched bottoms (or none was matched); else
+    the controller (the observer knew the yo-yo and the trick was lost all the same)."""
+    if result["status"] == "plant-error":
+        return "plant"
+    cal = result.get("calibration") or {}
+    if cal.get("status") == "refused":
+        return "calibration refused"
+    err = calibration_error(result)
+    if err is not None and err > 1.0:
+        return "calibration wrong"
+    last = [abs(b["theta_dot_error"]) for b in result["bottoms"] if b.get("theta_dot_error") is not None]
+    if not last or max(last[-LAST_BOTTOMS:]) > OBSERVER_LOST_ERROR:
+        return "observer lost"
+    return "controller"

@@ -364,7 +364,12 @@ def _outcomes(t: dict, store) -> dict:
     k = int(success[finished].sum())
     rate_ci = wilson(k, n) if n else (None, None)
     has_err = finished & np.isfinite(err)
-    summary = {**counts, "finished": n, "success_rate": k / n if n else None,
+    losses: dict[str, int] = {}
+    for r, fin, ok in zip(rows, finished, success):
+        if fin and not ok:
+            cls = r.get("loss_class") or "unclassified"
+            losses[cls] = losses.get(cls, 0) + 1
+    summary = {**counts, "finished": n, "success_rate": k / n if n else None, "losses": losses,
                "success_rate_ci95": list(rate_ci),
                "error_rms_percentiles": ({p: float(np.percentile(err[has_err], p))
                                           for p in (50, 90, 100)} if has_err.any() else {})}
@@ -504,6 +509,11 @@ def _md_outcome(meta: dict, directory: str, summary: dict) -> list[str]:
         p = summary["error_rms_percentiles"]
         L += [f"rms relative θ̇ estimation error after the 3rd bottom: median {p[50]:.2%}, "
               f"90th percentile {p[90]:.2%}, max {p[100]:.2%}.", ""]
+    if summary.get("losses"):
+        L += ["Why the runs that were not ok ended (`loss_class`, the rules of "
+              "`yoyo.tools.campaign.metrics.loss_class`): "
+              + ", ".join(f"{k} {v}" for k, v in sorted(summary["losses"].items(), key=lambda kv: -kv[1]))
+              + ".", ""]
     return L
 
 
