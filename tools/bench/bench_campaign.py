@@ -8,6 +8,11 @@ started before either and reported as its own cost).
 ``campaign_parallel_efficiency`` = throughput with 2 workers / (2 x throughput with 1 worker);
 1 means the second worker doubles the throughput. On a machine with other load the 2-worker run
 suffers more, so the figure is a lower bound.
+
+``campaign_vs_bare_mj_step``: the campaign's own throughput (simulated s per wall s per core,
+2 workers, from its output; the drop self-calibration of each scenario included, as the
+default config runs it) over the real-time factor of a bare Python loop of ``mj_step`` on the
+same compiled model, timed in the same minutes (before and after the campaigns, the better).
 """
 
 from __future__ import annotations
@@ -21,7 +26,27 @@ __all__ = ["bench_campaign"]
 
 #: Simulated time per scenario [s] and scenarios per campaign.
 DURATION = 30.0
-N_SCENARIOS = 4
+N_SCENARIOS = 8
+#: Simulated time of the bare mj_step loop [s].
+BARE_DURATION = 5.0
+
+
+def bare_real_time_factor(cfg: Config) -> float:
+    """Simulated s per wall s of ``mj_step`` in a Python loop on the plant's compiled model."""
+    import time
+
+    import mujoco
+
+    from yoyo.control.loop import make_plant
+
+    plant = make_plant(cfg.with_overrides({"observer.calibration": "none"}), "mujoco")
+    m, d = plant.model, plant.data
+    n = int(round(BARE_DURATION / m.opt.timestep))
+    plant.reset(theta_dot=cfg.run.throw_speed)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        mujoco.mj_step(m, d)
+    return n * m.opt.timestep / (time.perf_counter() - t0)
 
 
 def bench_campaign(cfg: Config, repeat: int = 3) -> dict:
@@ -37,6 +62,7 @@ def bench_campaign(cfg: Config, repeat: int = 3) -> dict:
                         seeds=N_SCENARIOS)
     load_before = os.getloadavg()[0]
     t_fork = start_forkserver()
+    rtf = bare_real_time_factor(cfg)
     best = {1: float("inf"), 2: float("inf")}
     per_core = {}
     with tempfile.TemporaryDirectory(prefix="yoyo-bench-campaign-") as tmp:
@@ -51,13 +77,16 @@ def bench_campaign(cfg: Config, repeat: int = 3) -> dict:
                     best[workers] = res["wall_s"]
                     per_core[workers] = res["sim_s_per_wall_s_per_core"]
     eff = best[1] / (2.0 * best[2])
-    return {"ratios": {"campaign_parallel_efficiency": eff},
+    rtf = max(rtf, bare_real_time_factor(cfg))
+    return {"ratios": {"campaign_parallel_efficiency": eff,
+                       "campaign_vs_bare_mj_step": per_core[2] / rtf},
             "costs": {"campaign_forkserver_start": t_fork,
                       "campaign_1_worker": best[1], "campaign_2_workers": best[2]},
             "details": {"campaign_parallel_efficiency": {
                 "scenarios": N_SCENARIOS, "duration_s": DURATION,
                 "sim_s_per_wall_s_per_core_1_worker": per_core[1],
                 "sim_s_per_wall_s_per_core_2_workers": per_core[2],
+                "bare_mj_step_real_time_factor": rtf,
                 "load_average_1min_before_after": [load_before, os.getloadavg()[0]],
                 "note": "a load average above ~0.5 on 2 cores means other processes took CPU "
                         "from the 2-worker run: the ratio is then a lower bound"}}}
