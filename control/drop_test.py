@@ -19,6 +19,7 @@ record says which (``status``: ``accepted`` / ``refused``, ``reason``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import fields, replace
 
 import numpy as np
@@ -30,7 +31,7 @@ from yoyo.config import Config, ConfigError, ModelConfig
 MODEL_VARIANTS = next(f for f in fields(ModelConfig) if f.name == "variant").metadata["check"].spec["options"]
 
 __all__ = ["drop_log", "self_calibrate", "MODEL_VARIANTS", "RESIDUAL_NOISE_FACTOR", "BIAS_TRIGGER",
-           "BIAS_GAIN"]
+           "BIAS_GAIN", "BIAS_MIN", "held_mass"]
 
 
 def drop_log(cfg: Config, plant: str = "mujoco") -> dict[str, np.ndarray]:
@@ -74,6 +75,11 @@ RESIDUAL_NOISE_FACTOR = 2.0
 #: on TABLE II's yo-yo, and costs the nominal observer 0.5% -> 0.85% of θ̇ error.)
 BIAS_TRIGGER = 0.02
 BIAS_GAIN = 0.75
+#: ... and only when the bias it finds is at least this large [N]: a smaller one is not separated
+#: from the structure's own error (measured on TABLE II's yo-yo: ±0.2 N found within 5 mN, ±0.08 N
+#: not: a wrong valley or a refusal, docs/limits.md), and on a yo-yo with no bias at all the bias
+#: fit took up the model's error as b = -11 mN with m +2.9% (a 36 g yo-yo of the sweep).
+BIAS_MIN = 0.1
 
 
 def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
@@ -103,7 +109,10 @@ def self_calibrate(cfg: Config, plant: str = "mujoco") -> tuple[Config, dict]:
     if not fits:
         return cfg, {"status": "refused", "reason": "no model structure could be fitted to the drop",
                      "n_samples": int(log["t"].size)}
-    best = min(fits, key=lambda v: fits[v][0].residual_rms["force"])
+    # the structure that fits best among those the guard accepts (a refused fit, e.g. one whose
+    # mass does not carry the held weight, can still leave the smaller residual), else the best
+    accepted = [v for v in fits if fits[v][2].accepted] or list(fits)
+    best = min(accepted, key=lambda v: fits[v][0].residual_rms["force"])
     res, found, verdict = fits[best]
     overrides = {f"model.params.{n}": v for n, (v, _) in found.items()}
     overrides["model.variant"] = best
@@ -163,6 +172,7 @@ def _fit_drop(cfg: Config, log: dict, t0: float, hold: float):
         Channel,
         Problem,
         assess,
+        bias,
         fit,
         held_level,
         identifiable_default,
@@ -179,12 +189,37 @@ def _fit_drop(cfg: Config, log: dict, t0: float, hold: float):
         # with the bias the mass implies, and keep it if it explains the drop clearly better
         with_b = fit(replace(problem, held_level=level), names)
         verdict_b = assess(with_b, with_b.problem)
-        if verdict_b.model_error < BIAS_GAIN * verdict.model_error:
+        b = bias(with_b.problem, with_b.values().get("m", problem.params.m))
+        if verdict_b.model_error < BIAS_GAIN * verdict.model_error and abs(b) >= BIAS_MIN:
             res, verdict = with_b, verdict_b
+    pinned = None
+    if verdict.rule == "weight":
+        # the fit moved m off the weight the hand felt, to line the pulses up (the structure's
+        # own error, e.g. a heavy yo-yo's snapping string): the hold is a scale, so take m from
+        # it and fit the rest again; believed only if that fit passes the guard in its own right
+        pinned = held_mass(problem.channels[0], t0, problem.params.g)
+        p_m = replace(problem, params=replace(problem.params, m=pinned[0]))
+        res_m = fit(p_m, [n for n in names if n != "m"])
+        verdict_m = assess(res_m, res_m.problem)
+        if verdict_m.accepted:
+            res, verdict = res_m, verdict_m
+        else:
+            pinned = None
     # believe what the log pins down: a 95% interval within FLAG_REL_HALF_WIDTH of the value.
     # (Not the fit's near-null-direction flag: r and e are strongly correlated in a drop, and
     # whether the normalised Fisher information's smallest eigenvalue falls under its threshold
     # depends on where the fit started, while their intervals stay ~0.1% wide.)
     found = {n: (float(v), float(s)) for n, v, s in zip(res.names, res.value, res.std)
              if n in PHYSICAL and np.isfinite(s) and Z95 * s <= FLAG_REL_HALF_WIDTH * abs(v)}
+    if pinned is not None:
+        found = {"m": pinned, **found}
     return res, found, verdict
+
+
+def held_mass(c, t0: float, g: float) -> tuple[float, float]:
+    """(m, std) [kg] the force read while held before the release ``t0`` weighs: the held level /
+    g, its std from the samples' spread over √n."""
+    from yoyo.observer.identify import RELEASE_GUARD, held_level
+
+    held = c.value[c.t < t0 - RELEASE_GUARD]
+    return held_level(c, t0) / g, float(np.std(held) / math.sqrt(held.size)) / g

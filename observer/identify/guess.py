@@ -339,6 +339,11 @@ def _guess_mass_and_radius(problem: Problem, names: list[str], guess: dict, note
             notes["r"] = "depth of the bottoms, -(l + r)"
 
 
+#: The fall level after the ringing is read over this long [s]; a first bottom closer than this
+#: after that window has its pulse in it.
+FALL_WINDOW = 0.1
+
+
 def _guess_inertia(problem: Problem, guess: dict, notes: dict) -> None:
     """J into ``guess``: closed form from the start of the fall, then matched to the first
     bottom's time."""
@@ -348,12 +353,20 @@ def _guess_inertia(problem: Problem, guess: dict, notes: dict) -> None:
     t0 = problem.t0
     geo = replace(p, **{k: v for k, v in guess.items() if k in ("r", "l", "l_w")})
     t1 = None if fc is None else ringing_end(fc, t0)                  # t0 + 2 ms if no ringing
+    first = data_bottoms(problem, t0) if fc is not None else np.array([])
+    if first.size and first[0] - FALL_WINDOW < t1 + FALL_WINDOW:
+        # the ringing lasted nearly the whole first fall (a heavy yo-yo on a short string): the
+        # fall level would be read in the first pulse. Match J from the config's to the first
+        # bottom the data show instead (the fall time is monotonic in J).
+        notes["J"] = "config"
+        _match_first_bottom(problem, guess, notes, float(first[0]))
+        return
     J = _inertia_closed_form(problem, m, geo.r_s, t1, notes)
     if J is not None and p.J / BOUND_FACTOR < J < p.J * BOUND_FACTOR:
         guess["J"] = J
     tb = None
     if fc is not None:
-        win = (fc.t > t1 + 0.001) & (fc.t < t1 + 0.1)
+        win = (fc.t > t1 + 0.001) & (fc.t < t1 + FALL_WINDOW)
         lvl = float(np.median(fc.value[win])) if np.count_nonzero(win) else m * g
         tb = _first_bottom_force(fc, t1, lvl)
     elif mc is not None:

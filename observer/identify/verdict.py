@@ -44,10 +44,12 @@ ON_BOUND = 1e-3
 
 class Verdict:
     """Outcome of :func:`assess`: ``accepted`` (bool), ``reason`` (one line, '' if accepted),
-    ``model_error`` [N], ``pulse_height`` [N] (nan when there is no force channel)."""
+    ``model_error`` [N], ``pulse_height`` [N] (nan when there is no force channel), ``rule``
+    (the rule that refused it: ``finite``, ``bound``, ``weight``, ``model error``; '' if
+    accepted)."""
 
-    def __init__(self, accepted: bool, reason: str, model_error: float, pulse: float):
-        self.accepted, self.reason = accepted, reason
+    def __init__(self, accepted: bool, reason: str, model_error: float, pulse: float, rule: str = ""):
+        self.accepted, self.reason, self.rule = accepted, reason, rule
         self.model_error, self.pulse_height = model_error, pulse
 
     def as_dict(self) -> dict:
@@ -93,21 +95,22 @@ def assess(result, problem: Problem) -> Verdict:
     err = model_error(rms, result.sensor_sigma.get("force", 0.0)) if math.isfinite(rms) else math.nan
     bad = [n for n, v in values.items() if not math.isfinite(v)]
     if bad or not all(math.isfinite(v) for v in result.residual_rms.values()):
-        return Verdict(False, f"the fit is not finite ({', '.join(bad) or 'residual'})", err, pulse)
+        return Verdict(False, f"the fit is not finite ({', '.join(bad) or 'residual'})", err, pulse,
+                       "finite")
     for name in (n for n in result.names if n in PHYSICAL and not result.flags.get(n)):
         start = result.initial[name]
         v = values[name]
         for bound in (0.0 if name in ("l_w", "e") else start / BOUND_FACTOR, start * BOUND_FACTOR):
             if abs(v - bound) <= ON_BOUND * abs(start):
                 return Verdict(False, f"{name} = {v:.4g} is on the search bound {bound:.4g}: the "
-                                      f"search ran out before the data placed it", err, pulse)
+                                      f"search ran out before the data placed it", err, pulse, "bound")
     weight = weight_mismatch(values, problem, t0)
     if weight is not None and abs(weight) > WEIGHT_TOLERANCE:
         return Verdict(False, f"the fitted mass does not carry the held weight: m g is {weight:+.1%} of "
-                              f"the force read while held (> {WEIGHT_TOLERANCE:.0%})", err, pulse)
+                              f"the force read while held (> {WEIGHT_TOLERANCE:.0%})", err, pulse, "weight")
     if "force" in result.residual_rms and math.isfinite(pulse) and pulse > 0.0:
         if err > MODEL_ERROR_LIMIT * pulse:
             return Verdict(False, f"the model does not explain the drop: model error {err * 1e3:.3g} mN "
                                   f"> {MODEL_ERROR_LIMIT:g} x the pulse height {pulse * 1e3:.4g} mN",
-                           err, pulse)
+                           err, pulse, "model error")
     return Verdict(True, "", err, pulse)
