@@ -59,6 +59,16 @@ def _keep_warning_text(msg: str) -> None:
 TILT_LIMIT = 0.5
 
 
+def spin_acceleration_bound(y) -> float:
+    """The bound on |θ̈| [rad/s²] the plant batches its steps by: the free fall's
+    θ̈ = m g R / (J + m R²) at its largest over the lever arms R in [r, r_s] (fully wound), and at
+    least 100 rad/s² (TABLE II's yo-yo: 87; a heavy yo-yo with a light disc on a long string:
+    ~210, past which a batch of steps could run over a phase switch)."""
+    r_s = Spool.from_params(y).r_s
+    R = min(max(math.sqrt(y.J / y.m), y.r), r_s)          # the maximiser, clipped to the spool
+    return max(100.0, max(y.m * y.g * x / (y.J + y.m * x * x) for x in (y.r, R, r_s)))
+
+
 def _route_warnings() -> None:
     global _handler_installed
     if not _handler_installed:
@@ -67,29 +77,29 @@ def _route_warnings() -> None:
 
 
 def _steps_clear_of_events(th0: float, thd0: float, ev: tuple[float, float, float], remaining: int,
-                           dt: float) -> int:
+                           dt: float, c: float = 0.01) -> int:
     """How many of the ``remaining`` steps of ``dt`` [s] may go in one ``mj_step`` call from θ0
     [rad] at θ̇0 [rad/s] without reaching an event angle of ``ev`` (at least 1).
 
     Half the distance to the next event angle ahead at the current rate, and the distance
-    reachable from rest at 100 rad/s^2, which bounds θ̈ here; with no event angle ahead, θ̇ may
-    still reverse (an apex) and bring one back: the time to stop at 100 rad/s^2 plus the time
-    to come back to the nearest event angle (the first alone bounds it when it is longer than
-    what is left to step)."""
+    reachable from rest at 1/c rad/s^2 (:func:`spin_acceleration_bound`: c = 0.01 s²/rad, 100
+    rad/s², for TABLE II's yo-yo); with no event angle ahead, θ̇ may still reverse (an apex) and
+    bring one back: the time to stop at 1/c plus the time to come back to the nearest event angle
+    (the first alone bounds it when it is longer than what is left to step)."""
     e0, e1, e2 = ev
     if thd0 >= 0.0:
         dist = e0 - th0 if th0 < e0 else (e1 - th0 if th0 < e1 else (e2 - th0 if th0 < e2 else -1.0))
     else:
         dist = th0 - e2 if th0 > e2 else (th0 - e1 if th0 > e1 else (th0 - e0 if th0 > e0 else -1.0))
     if dist < 0.0:
-        stop = (thd0 if thd0 > 0.0 else -thd0) * 0.01
+        stop = (thd0 if thd0 > 0.0 else -thd0) * c
         if stop >= remaining * dt:
             return remaining
         back = min(abs(th0 - e0), abs(th0 - e1), abs(th0 - e2))
-        k = int((stop + math.sqrt(back * 0.01)) / dt)
+        k = int((stop + math.sqrt(back * c)) / dt)
     else:
         a = 0.5 * dist / (abs(thd0) * dt + 1e-300)
-        b = math.sqrt(dist * 0.01) / dt
+        b = math.sqrt(dist * c) / dt
         k = int(a if a < b else b)
     return 1 if k < 1 else (remaining if k > remaining else k)
 
@@ -119,6 +129,7 @@ class MujocoPlant:
         sp = self.spool
         self.theta_b = sp.theta_b
         self._events = (sp.theta_b, sp.theta_bottom, sp.theta_left)   # the event angles [rad]
+        self._step_c = 1.0 / spin_acceleration_bound(y)                # [s²/rad]
         self._k = y.l_w / (2.0 * math.pi)
         # spin-energy factor at the transition boundaries (R = r there): see module doc
         self._f_enter = math.sqrt((y.J + y.m * (y.r ** 2 + self._k ** 2)) / (y.J + y.m * y.r ** 2))
@@ -303,7 +314,7 @@ class MujocoPlant:
         q, v = self._qpos, self._qvel
         qs, qp, vs, vp = self._q_spin, self._q_pivot, self._v_spin, self._v_pivot
         dt = self._dt
-        ev = self._events
+        ev, c = self._events, self._step_c
         ctrl, u_fric, q_lever = self._ctrl, self._u_fric, self._q_lever
         twist = self._twist_coupling * self._e if self._twist_coupling else 0.0
         qfrc = self.data.qfrc_applied
@@ -315,7 +326,7 @@ class MujocoPlant:
         while remaining > 0:
             th0 = q.item(qs) + q.item(qp)          # .item(): Python floats, cheaper arithmetic
             thd0 = v.item(vs) + v.item(vp)
-            k = _steps_clear_of_events(th0, thd0, ev, remaining, dt)
+            k = _steps_clear_of_events(th0, thd0, ev, remaining, dt, c)
             lever = q.item(q_lever)
             ctrl[u_fric] = lever                 # spin friction -e R(θ) θ̇: ctrl = R
             if twist:

@@ -149,3 +149,25 @@ def test_every_knob_validated(section, cls):
         key = f"{section}.{f.name}"
         with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
             load_config(None, [f"{key}=[1, 2]"])
+
+
+@pytest.mark.parametrize("sets", [[], ["yoyo.m=0.075", "yoyo.J=3.5e-5", "yoyo.r=0.013", "yoyo.l=0.13",
+                                       "yoyo.l_w=0.0014"]])
+def test_the_step_batching_bound_covers_the_free_fall_spin_acceleration(sets):
+    """The plant batches mj_step calls by a bound on |θ̈| (spin_acceleration_bound); against the
+    analytic model's own θ̈ at the release (fully wound, at rest: the largest of the free fall
+    when sqrt(J/m) > r_s), the bound holds, and for the heavy light-disc corner of the new-yoyo
+    domain it is the yo-yo's (213 rad/s², where the old fixed 100 was exceeded 2x). Tolerance:
+    the closed form leaves out the winding's l_w/2π term, 1e-3 relative."""
+    from dataclasses import replace
+
+    from yoyo.observer.analytic.compiled import FastModel
+    from yoyo.twin.mujoco_plant import spin_acceleration_bound
+
+    cfg = load_config(overrides=sets)
+    fm = FastModel(cfg.yoyo, replace(cfg.model, theta_s="held"), replace(cfg.hand, mode="fixed"))
+    theta_ddot = fm.deriv(fm.initial_state())[4]
+    bound = spin_acceleration_bound(cfg.yoyo)
+    assert theta_ddot <= bound * (1 + 1e-3)
+    if bound > 100.0:
+        assert bound == pytest.approx(theta_ddot, rel=1e-3)
