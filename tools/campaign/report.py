@@ -473,6 +473,9 @@ def _print_summary(meta: dict, summary: dict, sens: list[dict]) -> None:
     if summary["error_rms_percentiles"]:
         p = summary["error_rms_percentiles"]
         print(f"  rms θ̇ error: median {p[50]:.2%}, 90th percentile {p[90]:.2%}, max {p[100]:.2%}")
+    if summary.get("losses"):
+        print("  not ok: " + ", ".join(f"{k} {v}" for k, v in
+                                       sorted(summary["losses"].items(), key=lambda kv: -kv[1])))
     w = max([len(s["factor"]) for s in sens] + [6])
     print(f"  {'factor':<{w}}  {'S_success':>9}  {'S_error':>8}  {'ρ_success':>9}  {'ρ_error':>8}")
     for s in sens:
