@@ -49,6 +49,15 @@ def bare_real_time_factor(cfg: Config) -> float:
     return n * m.opt.timestep / (time.perf_counter() - t0)
 
 
+def _first_failure(directory: Path) -> str:
+    """The reason stored for the first failed scenario of a campaign directory ('' if none)."""
+    from yoyo.tools.campaign.store import Store
+
+    with Store.open(directory) as store:
+        rows = store.rows("WHERE status = 'failed'")
+    return rows[0]["reason"] if rows else ""
+
+
 def bench_campaign(cfg: Config, repeat: int = 3) -> dict:
     """The ``campaign_parallel_efficiency`` ratio (best of ``min(repeat, 2)`` interleaved passes)."""
     import os
@@ -72,7 +81,8 @@ def bench_campaign(cfg: Config, repeat: int = 3) -> dict:
                                    RunOptions(workers=workers, progress=False))
                 if res["ran"] != N_SCENARIOS or res["counts"]["failed"]:
                     return {"skipped": {"campaign_parallel_efficiency":
-                                        f"the bench campaign did not complete: {res['counts']}"}}
+                                        f"the bench campaign did not complete: {res['counts']}; "
+                                        f"first failure: {_first_failure(Path(tmp) / f'w{workers}-{r}')}"}}
                 if res["wall_s"] < best[workers]:
                     best[workers] = res["wall_s"]
                     per_core[workers] = res["sim_s_per_wall_s_per_core"]

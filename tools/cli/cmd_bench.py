@@ -21,7 +21,7 @@ def run(args, cfg) -> dict:
     for key, val in result["ratios"].items():
         print(f"{key:<{w}} {val:10.3f}")
     for key, val in result.get("costs", {}).items():
-        print(f"{key:<{w}} {val:10.3e} s")
+        print(f"{key:<{w}} {val:10.3e} " + ("µs" if key.endswith("_us") else "s"))
     for key, val in result.get("errors", {}).items():
         print(f"{key:<{w}} {val:10.3e}")
     for key, why in result.get("skipped", {}).items():
