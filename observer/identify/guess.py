@@ -355,9 +355,11 @@ def _guess_inertia(problem: Problem, guess: dict, notes: dict) -> None:
     t1 = None if fc is None else ringing_end(fc, t0)                  # t0 + 2 ms if no ringing
     first = data_bottoms(problem, t0) if fc is not None else np.array([])
     if first.size and first[0] - FALL_WINDOW < t1 + FALL_WINDOW:
-        # the ringing lasted nearly the whole first fall (a heavy yo-yo on a short string): the
-        # fall level would be read in the first pulse. Match J from the config's to the first
-        # bottom the data show instead (the fall time is monotonic in J).
+        # the first bottom comes within 2 FALL_WINDOW of the ringing's end, so the level window
+        # runs into or near its pulse (a heavy yo-yo on a short string: 0.06 s, the level read
+        # in the pulse gave J 3x; TABLE II's own drop: 0.18 s, where it also applies and moves the
+        # fit by 3e-7 of J). Match J from the config's to the first bottom the data show instead
+        # (the fall time is monotonic in J).
         notes["J"] = "config"
         _match_first_bottom(problem, guess, notes, float(first[0]))
         return
