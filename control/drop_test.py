@@ -19,7 +19,6 @@ record says which (``status``: ``accepted`` / ``refused``, ``reason``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import fields, replace
 
 import numpy as np
@@ -31,7 +30,7 @@ from yoyo.config import Config, ConfigError, ModelConfig
 MODEL_VARIANTS = next(f for f in fields(ModelConfig) if f.name == "variant").metadata["check"].spec["options"]
 
 __all__ = ["drop_log", "self_calibrate", "MODEL_VARIANTS", "RESIDUAL_NOISE_FACTOR", "BIAS_TRIGGER",
-           "BIAS_GAIN", "BIAS_MIN", "held_mass"]
+           "BIAS_GAIN", "BIAS_MIN"]
 
 
 def drop_log(cfg: Config, plant: str = "mujoco") -> dict[str, np.ndarray]:
@@ -175,6 +174,7 @@ def _fit_drop(cfg: Config, log: dict, t0: float, hold: float):
         bias,
         fit,
         held_level,
+        held_mass,
         identifiable_default,
     )
 
@@ -215,11 +215,3 @@ def _fit_drop(cfg: Config, log: dict, t0: float, hold: float):
         found = {"m": pinned, **found}
     return res, found, verdict
 
-
-def held_mass(c, t0: float, g: float) -> tuple[float, float]:
-    """(m, std) [kg] the force read while held before the release ``t0`` weighs: the held level /
-    g, its std from the samples' spread over √n."""
-    from yoyo.observer.identify import RELEASE_GUARD, held_level
-
-    held = c.value[c.t < t0 - RELEASE_GUARD]
-    return held_level(c, t0) / g, float(np.std(held) / math.sqrt(held.size)) / g

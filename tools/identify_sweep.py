@@ -28,6 +28,7 @@ from scipy.stats import qmc
 from yoyo.config import ConfigError, load_config
 from yoyo.control.drop_test import self_calibrate
 from yoyo.files import write_json
+from yoyo.tools.campaign.metrics import CALIBRATION_TOLERANCE
 from yoyo.tools.campaign.spec import load_spec
 
 
@@ -37,8 +38,8 @@ def domain() -> dict[str, tuple[float, float, bool]]:
     spec = load_spec("new-yoyo")
     return {f.key: (f.args[0], f.args[1], f.kind == "loguniform") for f in spec.sampled}
 
-#: what "identified right" means: relative error bounds [-] on m, r and J
-TOLERANCE = {"m": 0.01, "r": 0.03, "J": 0.03}
+#: what "identified right" means: relative error bounds [-] on m, r and J (the campaigns' own)
+TOLERANCE = CALIBRATION_TOLERANCE
 
 
 def draw(n: int, seed: int) -> list[dict]:

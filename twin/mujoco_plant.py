@@ -65,8 +65,8 @@ def spin_acceleration_bound(y) -> float:
     least 100 rad/s² (TABLE II's yo-yo: 87; a heavy yo-yo with a light disc on a long string:
     ~210, past which a batch of steps could run over a phase switch)."""
     r_s = Spool.from_params(y).r_s
-    R = min(max(math.sqrt(y.J / y.m), y.r), r_s)          # the maximiser, clipped to the spool
-    return max(100.0, max(y.m * y.g * x / (y.J + y.m * x * x) for x in (y.r, R, r_s)))
+    R = min(max(math.sqrt(y.J / y.m), y.r), r_s)   # the maximiser (f is unimodal), clipped to [r, r_s]
+    return max(100.0, y.m * y.g * R / (y.J + y.m * R * R))
 
 
 def _route_warnings() -> None:
@@ -77,7 +77,7 @@ def _route_warnings() -> None:
 
 
 def _steps_clear_of_events(th0: float, thd0: float, ev: tuple[float, float, float], remaining: int,
-                           dt: float, c: float = 0.01) -> int:
+                           dt: float, c: float) -> int:
     """How many of the ``remaining`` steps of ``dt`` [s] may go in one ``mj_step`` call from θ0
     [rad] at θ̇0 [rad/s] without reaching an event angle of ``ev`` (at least 1).
 

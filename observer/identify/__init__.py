@@ -27,6 +27,7 @@ from yoyo.observer.identify.guess import (
     detect_release,
     first_guess,
     held_level,
+    held_mass,
     ringing_end,
     string_mode_guess,
 )
@@ -73,5 +74,5 @@ __all__ = ["PARAMETERS", "PHYSICAL", "STRING_MODE", "UNITS", "IdentifyError", "C
            "profile_interval", "noise_from_differences", "FLAG_REL_HALF_WIDTH", "FLAG_T0_HALF_WIDTH",
            "NULL_EIGENVALUE", "NULL_COMPONENT", "Z95", "HAND_FIXED_TOL", "RELEASE_GUARD",
            "RING_WINDOW", "bottoms_force", "bottoms_mocap", "data_bottoms", "ringing_end",
-           "string_mode_guess", "held_level", "MODEL_ERROR_LIMIT", "WEIGHT_TOLERANCE", "Verdict", "assess",
-           "pulse_height", "weight_mismatch"]
+           "string_mode_guess", "held_level", "held_mass", "MODEL_ERROR_LIMIT", "WEIGHT_TOLERANCE",
+           "Verdict", "assess", "pulse_height", "weight_mismatch"]

@@ -31,7 +31,8 @@ from yoyo.observer.identify.problem import (
 
 __all__ = ["RELEASE_GUARD", "RING_WINDOW", "RING_FACTOR", "RING_MAX", "PULSE_RISE", "PULSE_MIN_WIDTH",
            "PULSE_MERGE", "DEFAULT_F_S", "DEFAULT_ZETA_S", "detect_release", "bottoms_mocap",
-           "bottoms_force", "ringing_end", "string_mode_guess", "data_bottoms", "first_guess"]
+           "bottoms_force", "ringing_end", "string_mode_guess", "data_bottoms", "first_guess", "held_level",
+           "held_mass", "FALL_WINDOW"]
 
 #: Samples of the force this close to the release are left out when t0 is fitted [s]: the
 #: modelled force steps there from m g to the fall tension, which no smooth fit can place
@@ -315,11 +316,23 @@ def _guess_string_mode(problem: Problem, names: list[str], guess: dict, notes: d
             notes[k] = "ringing after the release" if mode is not None else "default"
 
 
+def _held(c: Channel, t0: float) -> np.ndarray:
+    """The samples read while the yo-yo hung held at rest: before t0 - :data:`RELEASE_GUARD`."""
+    return c.value[c.t < t0 - RELEASE_GUARD]
+
+
 def held_level(c: Channel, t0: float) -> float | None:
     """The force read while the yo-yo hung held at rest before the release ``t0`` [N]: the
     median of the samples before t0 - :data:`RELEASE_GUARD` (None with fewer than 3)."""
-    held = c.value[c.t < t0 - RELEASE_GUARD]
+    held = _held(c, t0)
     return float(np.median(held)) if held.size >= 3 else None
+
+
+def held_mass(c: Channel, t0: float, g: float) -> tuple[float, float]:
+    """(m, std) [kg] that the force read while held weighs: :func:`held_level` / g, its std from
+    the samples' spread over √n."""
+    held = _held(c, t0)
+    return held_level(c, t0) / g, float(np.std(held) / math.sqrt(held.size)) / g
 
 
 def _guess_mass_and_radius(problem: Problem, names: list[str], guess: dict, notes: dict) -> None:

@@ -8,6 +8,11 @@ sensor's noise means the model, its first guess or its structure is wrong. The r
 - no physical parameter that the fit calls determined sits on a bound of the search
   (``BOUND_FACTOR`` x the starting value, or 0): the search ran out before the data placed it
   (one flagged not determined is only left out, :attr:`FitResult.flags`);
+- the fitted mass carries the weight the sensor read while the hand held the yo-yo at rest:
+  with no sensor bias fitted, |m g - held level| is at most :data:`WEIGHT_TOLERANCE` of the
+  held level (the hold pins m to ~0.4% on a right fit; a fit in a wrong valley moves m to line
+  the pulses up, e.g. +20% and +3.6% in the 32-yo-yo sweep, while its model error can stay
+  small, 1.3% of the pulse for the second);
 - the model error, the residual's RMS above the sensor's own noise in quadrature,
   √(rms² − σ²), is at most :data:`MODEL_ERROR_LIMIT` of the height of the bottom pulses (their
   median peak above the fall level). A pure multiple of the noise is the wrong form: the
@@ -24,7 +29,7 @@ import math
 
 import numpy as np
 
-from yoyo.observer.identify.guess import data_bottoms, held_level, ringing_end
+from yoyo.observer.identify.guess import FALL_WINDOW, data_bottoms, held_level, ringing_end
 from yoyo.observer.identify.problem import BOUND_FACTOR, PHYSICAL, Problem
 
 __all__ = ["MODEL_ERROR_LIMIT", "WEIGHT_TOLERANCE", "weight_mismatch", "Verdict", "assess", "pulse_height",
@@ -63,7 +68,7 @@ def pulse_height(problem: Problem, t0: float) -> float:
     if fc is None:
         return math.nan
     t1 = ringing_end(fc, t0)
-    fall = (fc.t > t1) & (fc.t < t1 + 0.1)
+    fall = (fc.t > t1) & (fc.t < t1 + FALL_WINDOW)
     level = float(np.median(fc.value[fall])) if np.any(fall) else float(np.median(fc.value))
     peaks = [float(np.max(fc.value[np.abs(fc.t - tb) < 0.02])) for tb in data_bottoms(problem, t0)]
     return float(np.median(peaks)) - level if peaks else math.nan

@@ -464,6 +464,11 @@ def _worst(t: dict, o: dict, directory: str, worst: int) -> tuple[list[dict], li
     return worst_rows, failed
 
 
+def _losses_text(losses: dict) -> str:
+    """'class count, ...', the most frequent first."""
+    return ", ".join(f"{k} {v}" for k, v in sorted(losses.items(), key=lambda kv: -kv[1]))
+
+
 def _print_summary(meta: dict, summary: dict, sens: list[dict]) -> None:
     lo, hi = summary["success_rate_ci95"]
     rate = summary["success_rate"]
@@ -474,8 +479,7 @@ def _print_summary(meta: dict, summary: dict, sens: list[dict]) -> None:
         p = summary["error_rms_percentiles"]
         print(f"  rms θ̇ error: median {p[50]:.2%}, 90th percentile {p[90]:.2%}, max {p[100]:.2%}")
     if summary.get("losses"):
-        print("  not ok: " + ", ".join(f"{k} {v}" for k, v in
-                                       sorted(summary["losses"].items(), key=lambda kv: -kv[1])))
+        print("  not ok: " + _losses_text(summary["losses"]))
     w = max([len(s["factor"]) for s in sens] + [6])
     print(f"  {'factor':<{w}}  {'S_success':>9}  {'S_error':>8}  {'ρ_success':>9}  {'ρ_error':>8}")
     for s in sens:
@@ -514,9 +518,7 @@ def _md_outcome(meta: dict, directory: str, summary: dict) -> list[str]:
               f"90th percentile {p[90]:.2%}, max {p[100]:.2%}.", ""]
     if summary.get("losses"):
         L += ["Why the runs that were not ok ended (`loss_class`, the rules of "
-              "`yoyo.tools.campaign.metrics.loss_class`): "
-              + ", ".join(f"{k} {v}" for k, v in sorted(summary["losses"].items(), key=lambda kv: -kv[1]))
-              + ".", ""]
+              "`yoyo.tools.campaign.metrics.loss_class`): " + _losses_text(summary["losses"]) + ".", ""]
     return L
 
 
