@@ -203,6 +203,11 @@ class EnergyController:
         """
         return self._ce * abs(theta_dot) - self._cw * theta_dot * theta_dot
 
+    def set_friction(self, e: float) -> None:
+        """Believe the spin friction e [N s/rad] from now (the on-line re-identification)."""
+        p = self.params
+        self._ce = (p.m + p.m_t) / p.m * float(e)
+
     def _limit(self, f: float) -> float:
         mx = self._max
         return mx if f > mx else (-mx if f < -mx else f)

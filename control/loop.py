@@ -26,6 +26,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from yoyo.config import Config, ConfigError
+from yoyo.control.drift import drift_hooks
 from yoyo.control.faults import fault_hooks
 from yoyo.control.hooks import Hook, Progress, StopRules, StopRun
 from yoyo.control.robot import Robot
@@ -88,13 +89,16 @@ class ClosedLoop:
         (:func:`yoyo.control.drop_test.self_calibrate`) and believes what it found."""
         p = make_plant(cfg, plant)
         dt = control_substeps(1.0 / cfg.run.control_rate, p.timestep) * p.timestep
-        robot_cfg, calibration = cfg, None
+        robot_cfg, calibration, e_std = cfg, None, None
         if cfg.observer.calibration == "drop":
             from yoyo.control.drop_test import self_calibrate
 
             robot_cfg, calibration = self_calibrate(cfg, plant)
             p.set_hand_feedforward(servo_feedforward(robot_cfg))   # the servo holds what it found
-        loop = cls(p, Robot(robot_cfg, dt), cfg, list(fault_hooks(cfg, dt)) + list(hooks))
+            if calibration.get("status") == "accepted":
+                e_std = calibration["params"]["e"]["std"]
+        loop = cls(p, Robot(robot_cfg, dt, friction_std=e_std), cfg,
+                   list(fault_hooks(cfg, dt)) + drift_hooks(cfg) + list(hooks))
         loop.calibration = calibration
         return loop
 
@@ -158,11 +162,13 @@ class ClosedLoop:
             status, reason = "plant-error", str(exc)
         finally:
             run_hooks, self.hooks = self.hooks, own
+            self.robot.close()
         result = RunResult(plant=self.plant.name, duration=duration, status=status, reason=reason,
                            records=list(self.robot.records), truth_bottoms=self.plant.events.bottoms,
                            truth_apexes=self.plant.events.apexes, E_d=self.robot.controller.E_d,
                            t_end=self.plant.time, calibration=self.calibration,
-                           truth_yoyo=true_yoyo(self.cfg))
+                           truth_yoyo=true_yoyo(self.cfg),
+                           online=None if self.robot.online is None else self.robot.online.record)
         for h in run_hooks:
             h.finish(self, result)
         return result
@@ -176,7 +182,10 @@ class RunResult:
     (each with the estimate ``theta_dot_est``, ``V``, and the true ``theta_dot`` and
     ``theta_dot_error`` where a true bottom lies within 0.2 s), ``apexes``, event counts,
     ``E_d`` [J], ``t_end`` (when the run stopped) [s], ``truth_yoyo`` (the true yo-yo's
-    parameters, ground truth the robot never reads) and a ``summary``.
+    parameters, ground truth the robot never reads), ``drift`` (with ``drift.*`` on: the true
+    drifting parameters over time, :class:`~yoyo.control.drift.Drift`), ``online`` (with
+    ``observer.online = window``: the believed e and its 95 % interval at each fit,
+    :class:`~yoyo.observer.online.OnlineFriction`) and a ``summary``.
     """
 
     plant: str
@@ -190,6 +199,8 @@ class RunResult:
     t_end: float = 0.0
     calibration: dict | None = None
     truth_yoyo: dict | None = None
+    drift: dict | None = None
+    online: dict | None = None
 
     def bottoms(self) -> list[dict]:
         """The accepted bottom events, matched to the plant's true bottoms."""
@@ -224,6 +235,10 @@ class RunResult:
             result["calibration"] = self.calibration
         if self.truth_yoyo is not None:
             result["truth_yoyo"] = self.truth_yoyo
+        if self.drift is not None:
+            result["drift"] = self.drift
+        if self.online is not None:
+            result["online"] = self.online
         result["summary"] = summarize(result)
         return result
 

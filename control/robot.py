@@ -31,12 +31,16 @@ from yoyo.observer.measurement import (
     is_self_induced,
     peak_ratio_speed,
 )
+from yoyo.observer.online import OnlineFriction
 from yoyo.twin.base import Reading
 
 __all__ = ["Robot"]
 
 #: encoder history kept to look up the hand height at a past event time [s]
 ENCODER_HISTORY = 2.0
+#: the on-line re-identification's first belief in e when no calibration gave one: this
+#: relative standard deviation about ``model.params.e`` [-]
+ONLINE_PRIOR = 0.05
 
 
 class Robot:
@@ -50,9 +54,13 @@ class Robot:
         ``run.throw_speed`` (the robot's own throw: the observer's initial θ̇).
     dt : float
         Control period [s].
+    friction_std : float, optional
+        The standard deviation of the believed e [N s/rad] (the drop calibration's), where the
+        on-line re-identification (``observer.online = window``) starts from; default
+        :data:`ONLINE_PRIOR` × e.
     """
 
-    def __init__(self, cfg: Config, dt: float):
+    def __init__(self, cfg: Config, dt: float, friction_std: float | None = None):
         self.cfg = cfg
         self.dt = dt
         self.detector = BottomDetector.from_config(cfg)
@@ -78,6 +86,11 @@ class Robot:
         self._enc_y: list[float] = []
         self.records: list[dict] = []
         self.last_event_t = 0.0              # last accepted bottom [s]
+        self.online = None
+        if cfg.observer.online == "window":
+            e = cfg.model_params.e
+            self.online = OnlineFriction(cfg, obs.model, dt, e,
+                                         ONLINE_PRIOR * e if friction_std is None else friction_std)
 
     # -- one tick -------------------------------------------------------------------------------
 
@@ -93,6 +106,8 @@ class Robot:
             u_cmd = 0.0
         self.command += (u_cmd - self.command) * self._lag       # the actuator's first-order lag
         obs.step(t + self.dt, self.command)
+        if self.online is not None:
+            self.online.tick(t, self.command)
         return self.command
 
     def sense(self, reading: Reading) -> list[dict]:
@@ -152,4 +167,18 @@ class Robot:
         if upd.status != "rejected":
             rec.update(self.controller.on_bottom(ev["t"], upd.theta_dot_after))
             self.last_event_t = ev["t"]
+            if self.online is not None:
+                self._reidentify(ev["t"], upd.status == "corrected" and upd.missed == 0)
         return rec
+
+    def _reidentify(self, t: float, single: bool) -> None:
+        """Hand the accepted bottom to the on-line re-identification; believe what it returns."""
+        e = self.online.bottom(t, self.observer.corrected[1], single)
+        if e is not None:
+            self.observer.prop.fast.friction = e      # the virtual yo-yo's, from now on
+            self.controller.set_friction(e)
+
+    def close(self) -> None:
+        """Stop what runs beside the loop (the on-line fit's worker)."""
+        if self.online is not None:
+            self.online.close()

@@ -30,7 +30,8 @@ import mujoco
 
 from yoyo.config import Config
 
-__all__ = ["model_path", "Effects", "effects", "build_spec", "build_model", "PHASE_EQUALITIES"]
+__all__ = ["model_path", "Effects", "effects", "build_spec", "build_model", "PHASE_EQUALITIES",
+           "spool_coefficients"]
 
 #: equality names of each phase (index = Phase value: 0 right, 1 transition, 2 left)
 PHASE_EQUALITIES = (
@@ -166,13 +167,13 @@ def _set_joints(spec: mujoco.MjSpec, cfg: Config, fx: Effects) -> None:
             spec.delete(spec.geom(name))
 
 
-def _set_spool(spec: mujoco.MjSpec, cfg: Config) -> None:
-    """The spool's phase equalities (polycoef, see the module docstring) and the spin friction."""
-    y = cfg.yoyo
+def spool_coefficients(y) -> dict[str, list[float]]:
+    """The polycoef of each spool equality for the yo-yo ``y`` (``yoyo.*``: r, l, l_w), by
+    equality name (the module docstring's table)."""
     k = y.l_w / (2.0 * math.pi)
     r, r_s, l, tb = y.r, y.r_s, y.l, y.theta_b
     # left: theta_l = psi - tb; L = l - r tl - k tl^2 / 2; rho = r + k tl, expanded in psi
-    coefs = {
+    return {
         "right_length": [0.0, r_s, -0.5 * k, 0.0, 0.0],
         "right_lever": [r_s, -k, 0.0, 0.0, 0.0],
         "right_pivot": [0.0, 0.0, 0.0, 0.0, 0.0],
@@ -183,8 +184,13 @@ def _set_spool(spec: mujoco.MjSpec, cfg: Config) -> None:
         "left_lever": [r - k * tb, k, 0.0, 0.0, 0.0],
         "left_pivot": [math.pi, 0.0, 0.0, 0.0, 0.0],
     }
+
+
+def _set_spool(spec: mujoco.MjSpec, cfg: Config) -> None:
+    """The spool's phase equalities (polycoef, see the module docstring) and the spin friction."""
+    y = cfg.yoyo
     tc = cfg.plant.equality_timeconst
-    for name, c in coefs.items():
+    for name, c in spool_coefficients(y).items():
         eq = spec.equality(name)
         data = list(eq.data)
         data[:5] = c

@@ -28,6 +28,7 @@ text into that error (``mujoco.set_mju_user_warning``) instead of stdout and ``M
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import mujoco
 import numpy as np
@@ -36,7 +37,7 @@ from yoyo.config import Config
 from yoyo.observer.analytic.dynamics import Phase, Spool
 from yoyo.observer.analytic.events import EventRecorder
 from yoyo.twin.base import PlantError, Reading, servo_feedforward
-from yoyo.twin.mjcf import PHASE_EQUALITIES, build_model
+from yoyo.twin.mjcf import PHASE_EQUALITIES, build_model, spool_coefficients
 from yoyo.twin.sensor import ForceSensor
 
 __all__ = ["MujocoPlant", "PlantError", "TILT_LIMIT"]
@@ -159,6 +160,10 @@ class MujocoPlant:
         self._dt = m.opt.timestep
         self._twist_coupling = cfg.plant.twist_coupling if self.enabled.twist else 0.0
         self._e = y.e
+        self._yoyo = y                       # the true yo-yo now (l changes with drift.string_rate)
+        self._l_pending: float | None = None
+        self._tendon_theta = m.tendon("theta").id
+        self._coulomb0 = float(m.tendon_frictionloss[self._tendon_theta])
         self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
         self._sensordata = self.data.sensordata
         self._eq_active = self.data.eq_active
@@ -179,6 +184,12 @@ class MujocoPlant:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         self._phase = -1
+        # the config's yo-yo again, whatever a drift changed
+        self.set_spin_friction(self.cfg.yoyo.e)
+        self.set_coulomb_friction(self._coulomb0)
+        self._l_pending = None
+        if self._yoyo is not self.cfg.yoyo:
+            self._use_spool(self.cfg.yoyo)
         self._set_theta(theta, theta_dot)
         if self.enabled.wobble and self.cfg.plant.preset == "full":
             d.qpos[self._qadr["tilt"]] = self.cfg.plant.initial_tilt
@@ -297,6 +308,52 @@ class MujocoPlant:
         self._ff = float(weight)
         self.set_hand_force(self.hand_force_command)
 
+    # -- the yo-yo changing in place (yoyo.twin.drift) -------------------------------------------
+
+    def params(self) -> dict[str, float]:
+        """The true yo-yo's parameters that a drift can change, now (ground truth): the spin
+        friction ``e`` [N s/rad], ``coulomb_friction`` [N m] and the string length ``l`` [m]."""
+        return {"e": self._e, "coulomb_friction": float(self.model.tendon_frictionloss[self._tendon_theta]),
+                "l": float(self._yoyo.l)}
+
+    def set_spin_friction(self, e: float) -> None:
+        """The spin friction e [N s/rad] from now (the friction actuator's velocity gain)."""
+        self._e = float(e)
+        self.model.actuator_gainprm[self._u_fric, 2] = -self._e
+
+    def set_coulomb_friction(self, torque: float) -> None:
+        """The axle's Coulomb friction [N m] from now (the θ tendon's ``frictionloss``)."""
+        self.model.tendon_frictionloss[self._tendon_theta] = float(torque)
+
+    def set_string_length(self, l: float) -> None:
+        """The string's length [m], from the next apex outside the transition on.
+
+        The extra length goes to the unwound string: the wound string and the lever arm stay
+        (θ − θ_b is kept), the unwound length grows by Δl, and the yo-yo, at rest in θ there,
+        is set Δl lower with its velocities kept. The spool's equalities, its event angles and
+        the step bound follow the new l. Since the spool's lever arm and every event angle
+        depend on θ − θ_b only, the spin dynamics between bottoms do not change with l: what
+        changes is where the yo-yo hangs (and the fully wound end it never reaches in play).
+        """
+        self._l_pending = float(l)
+
+    def _use_spool(self, y) -> None:
+        """Write the spool of the yo-yo ``y`` into the model (equalities) and the event angles."""
+        m = self.model
+        for name, c in spool_coefficients(y).items():
+            m.eq_data[m.equality(name).id, :5] = c
+        sp = Spool.from_params(y)
+        self.spool, self.theta_b = sp, sp.theta_b
+        self._events = (sp.theta_b, sp.theta_bottom, sp.theta_left)
+        self._step_c = 1.0 / spin_acceleration_bound(y)
+        self._yoyo = y
+
+    def _apply_string_length(self) -> None:
+        th, thd, tb = self.theta(), self.theta_dot(), self.theta_b
+        self._use_spool(replace(self._yoyo, l=self._l_pending))
+        self._l_pending = None
+        self._set_theta(th + (self.theta_b - tb), thd)
+
     # -- stepping -------------------------------------------------------------------------------
 
     @property
@@ -344,6 +401,7 @@ class MujocoPlant:
                 s = thd0 / (thd0 - thd1)
                 t = d.time - k * dt * (1.0 - s)
                 self._apex(t)
+                ev, c = self._events, self._step_c      # a string length change moves them
         w = self._warning_number
         if w.tobytes() != self._no_warning:      # ~4x cheaper than w.any() per call
             self._raise_warning(w, t_start, n)
@@ -384,6 +442,8 @@ class MujocoPlant:
     def _apex(self, t: float) -> None:
         y = float(self.data.site_xpos[self._site_centre, 2])
         self.events.apex(t, y, self.theta(), self._phase)
+        if self._l_pending is not None and self._phase != Phase.TRANSITION:
+            self._apply_string_length()
 
     def _raise_warning(self, w, t_start: float, n: int) -> None:
         # (MuJoCo resets mjData after a diverging step, so data.time is no longer the time)

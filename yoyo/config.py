@@ -35,6 +35,7 @@ __all__ = [
     "ControlConfig",
     "RunConfig",
     "FaultsConfig",
+    "DriftConfig",
     "Config",
     "load_config",
     "default_config_path",
@@ -128,6 +129,8 @@ def _integer(lo: int, hi: int | None = None) -> Callable[[str, Any], int]:
 
 def _choice(*options: str) -> Callable[[str, Any], str]:
     def check(key: str, value: Any) -> str:
+        if value is False and "off" in options:
+            value = "off"                    # YAML 1.1 reads a bare off as false
         if not isinstance(value, str) or value not in options:
             raise ConfigError(f"{key}: {_show(value)} is not allowed, choose one of {', '.join(options)}")
         return value
@@ -352,6 +355,24 @@ class ObserverConfig:
     friction_pole: float = _check(_range(0.0, 0.999), 0.7,
                                   "the eigenvalue placed for the friction state (closer to 1: "
                                   "slower, smoother adaptation)")
+    online: str = _check(_choice("off", "window"), "off",
+                         "on-line re-identification of the spin friction e while the robot plays: "
+                         "off (it believes the drop calibration throughout), or window (it refits e "
+                         "from its own closed-loop log every observer.online_every bottoms; "
+                         "observer/online.py)")
+    online_every: int = _check(_integer(1, 1000), 10, "observer.online=window: bottoms between fits")
+    online_window: int = _check(_integer(2, 1000), 10,
+                                "observer.online=window: half cycles (bottom to bottom) in each fit")
+    online_delay: int = _check(_integer(1, 100), 2,
+                               "observer.online=window: a fit started at bottom k is believed at "
+                               "bottom k + this (whatever the wall clock: the same seed, the same "
+                               "numbers)")
+    online_walk: float = _check(_range(0.0, 1.0), 0.02,
+                                "observer.online=window: the belief in e ages as a relative random "
+                                "walk of this much per sqrt(s), widening its interval [1/sqrt(s)]")
+    online_guard: float = _check(_range(0.1, 100.0), 3.0,
+                                 "observer.online=window: a fit whose rms bottom-time residual "
+                                 "exceeds this many observer.gap_timing_noise is not believed [-]")
     pairing_window: float = _check(_range(0.01, 1.0), 0.25,
                                    "a real pulse is paired with the model's own pulse within this "
                                    "time [s]; unpaired after it, the bottom angle is used")
@@ -526,6 +547,29 @@ class FaultsConfig:
                                   "duration of a hand kick (a constant force) [s]")
 
 
+@dataclass(frozen=True)
+class DriftConfig:
+    """The true yo-yo changing while it plays (``yoyo.twin.drift``): the MuJoCo plant's spin
+    friction, Coulomb friction and string length move over time; all off by default. Ground
+    truth the robot never reads (the run JSON's ``drift``, Rerun's ``real/params/...``)."""
+
+    friction_rate: float = _check(_range(-0.19, 10.0), 0.0,
+                                  "relative change of the true spin friction yoyo.e per minute, "
+                                  "linear in time (0.2: +100% over 300 s) [1/min]")
+    friction_step: float = _check(_range(-1.0, 100.0), 0.0,
+                                  "at drift.friction_step_time the spin friction is multiplied by "
+                                  "1 + this [-]")
+    friction_step_time: float = _check(nonnegative, 60.0, "time of drift.friction_step [s]")
+    coulomb_step: float = _check(_range(-1.0, 100.0), 0.0,
+                                 "at drift.coulomb_step_time plant.coulomb_friction is multiplied "
+                                 "by 1 + this [-]")
+    coulomb_step_time: float = _check(nonnegative, 60.0, "time of drift.coulomb_step [s]")
+    string_rate: float = _check(_range(-0.019, 0.1), 0.0,
+                                "relative change of the true string length yoyo.l per minute, "
+                                "linear in time, added to the unwound string at each apex "
+                                "(0.006: +3% over 300 s) [1/min]")
+
+
 #: section name -> its frozen dataclass, in the order of the config file and the key table
 SECTIONS = {
     "yoyo": YoyoParams,
@@ -538,6 +582,7 @@ SECTIONS = {
     "control": ControlConfig,
     "run": RunConfig,
     "faults": FaultsConfig,
+    "drift": DriftConfig,
 }
 
 
@@ -555,6 +600,7 @@ class Config:
     control: ControlConfig = field(default_factory=ControlConfig)
     run: RunConfig = field(default_factory=RunConfig)
     faults: FaultsConfig = field(default_factory=FaultsConfig)
+    drift: DriftConfig = field(default_factory=DriftConfig)
 
     @property
     def model_params(self) -> YoyoParams:
@@ -714,6 +760,9 @@ def _check_consistency(cfg: Config) -> None:
                               f"l > pi r + pi l_w / 4 = {l_min:.6g} m with {prefix}.r = {p.r:g} m, "
                               f"{prefix}.l_w = {p.l_w:g} m")
     o = cfg.observer
+    if o.online == "window" and o.estimate_friction:
+        raise ConfigError("observer.online: window and observer.estimate_friction both estimate the "
+                          "spin friction, allowed one of them at a time")
     for i, pole in enumerate(o.poles):
         if not abs(pole) < 1.0:
             raise ConfigError(f"observer.poles[{i}]: {pole:g} is not strictly inside the unit "
