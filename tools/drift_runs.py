@@ -5,13 +5,17 @@ in sync").
 
 Each scenario drifts the *true* yo-yo (``drift.*``) on the default config (full MuJoCo plant, drop
 self-calibration) and runs ``yoyo run --duration 300 --no-rerun`` twice: with the on-line
-re-identification (``observer.online=window``) and without (``off``). Per run: the status, the
+re-identification (``observer.online=window``), without (``off``), and with the ILO's own
+friction state instead (``friction-state``: ``observer.estimate_friction``). Per run: the status, the
 largest |θ̇ error| after the 10th bottom and after ``RECOVERY`` s past a step, the largest climb
 spread over any 60 s window after the 10th bottom, the mean |θ innovation| of the corrections
 over the last half of the run, and, with ``window``, the believed e against the *effective* e:
 the e a drop calibration finds on the plant as it is at that moment (:func:`effective_friction`,
 interpolated between drop fits on a grid of true e), with the share of updates whose 95 %
 interval holds it, and the fits' CPU over the run's.
+
+Met: for a ramp, ok with |θ̇ error| < 2 % at every bottom after the 10th and every 60 s climb
+spread within ±4 %; for a step, ok with |θ̇ error| < 2 % from ``RECOVERY`` s after the step.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ from yoyo.control.drift import drifted
 from yoyo.control.loop import run_closed_loop
 from yoyo.files import write_json
 
-__all__ = ["SCENARIOS", "MAX_ERROR", "MAX_SPREAD", "RECOVERY", "run_one", "criteria",
+__all__ = ["SCENARIOS", "MODES", "MAX_ERROR", "MAX_SPREAD", "RECOVERY", "run_one", "criteria",
            "effective_friction", "tracking"]
 
 #: name -> the drift overrides (the issue's scenarios)
@@ -63,8 +67,10 @@ def criteria(res: dict, step_time: float | None = None) -> dict:
     innov = [abs(x["innovation"][0]) for x in b if x["t"] > half and x["status"] == "corrected"]
     worst = max(errs) if errs else None
     worst_after = max(after) if after else None
-    met = (res["status"] == "ok" and worst_after is not None and worst_after < MAX_ERROR
-           and spread <= MAX_SPREAD)
+    if step_time is None:          # a ramp: every bottom after the 10th, and the climb spread
+        met = res["status"] == "ok" and worst is not None and worst < MAX_ERROR and spread <= MAX_SPREAD
+    else:                          # a step: back under MAX_ERROR within RECOVERY, and not lost
+        met = res["status"] == "ok" and worst_after is not None and worst_after < MAX_ERROR
     return {"status": res["status"], "max_error": worst, "max_error_after_recovery": worst_after,
             "max_window_spread": spread, "mean_abs_theta_innovation_late": float(np.mean(innov))
             if innov else None, "met": met}
@@ -83,16 +89,16 @@ def effective_friction(overrides: str, e_true: list[float]) -> list[float]:
     return out
 
 
-def tracking(res: dict, cfg, grid: tuple[list[float], list[float]]) -> dict:
-    """The believed e at each accepted update against the effective e then: the share of
-    updates whose 95 % interval holds it, the largest relative error, the fits' CPU share."""
+def tracking(res: dict, effective) -> dict:
+    """The believed e at each accepted update against ``effective(t)``, the effective e of the
+    plant as it is at t: the share of updates whose 95 % interval holds it, the largest relative
+    error, the fits' CPU."""
     o = res["online"]
-    e_grid, eff_grid = grid
     inside, errs = [], []
     for t, e, lo, hi, ok in zip(o["t"], o["e"], o["e_lo"], o["e_hi"], o["believed"]):
         if not ok:
             continue
-        eff = float(np.interp(drifted(cfg, t)["e"], e_grid, eff_grid))
+        eff = effective(t)
         inside.append(lo <= eff <= hi)
         errs.append(abs(e / eff - 1.0))
     return {"updates": len(o["t"]) - 1, "believed": int(sum(o["believed"])),
@@ -101,8 +107,27 @@ def tracking(res: dict, cfg, grid: tuple[list[float], list[float]]) -> dict:
             "final_e": o["e"][-1]}
 
 
+def _effective(cfg, duration: float):
+    """effective(t): the drop calibration's e on the plant as it is at t (interpolated in the
+    true e between drop fits at 4 values over the run's range; the stepped Coulomb friction
+    after its step), and the grids it was built from."""
+    e_true = [drifted(cfg, t)["e"] for t in (0.0, duration)]
+    lo, hi = min(e_true), max(e_true)
+    grid = list(np.linspace(lo, hi, 4)) if hi > lo else [lo, lo * 1.0001]
+    before = effective_friction("", grid)
+    d = cfg.drift
+    if not d.coulomb_step:
+        return (lambda t: float(np.interp(drifted(cfg, t)["e"], grid, before))), [grid, before]
+    stepped = f"plant.coulomb_friction={cfg.plant.coulomb_friction * (1 + d.coulomb_step)}"
+    after = effective_friction(stepped, grid)
+
+    def effective(t):
+        return float(np.interp(drifted(cfg, t)["e"], grid, before if t < d.coulomb_step_time else after))
+    return effective, [grid, before, after]
+
+
 def run_one(name: str, online: str, duration: float) -> dict:
-    over = SCENARIOS[name].split() + [f"observer.online={online}"]
+    over = SCENARIOS[name].split() + MODES[online]
     cfg = load_config(overrides=over)
     cpu0 = time.process_time()
     res = run_closed_loop(cfg, duration)
@@ -110,23 +135,10 @@ def run_one(name: str, online: str, duration: float) -> dict:
     step = cfg.drift.coulomb_step_time if cfg.drift.coulomb_step else None
     row = {"scenario": name, "online": online, "run_cpu_s": cpu, **criteria(res, step)}
     if online == "window":
-        e_true = [drifted(cfg, t)["e"] for t in (0.0, duration)]
-        lo, hi = min(e_true), max(e_true)
-        grid = list(np.linspace(lo, hi, 4)) if hi > lo else [lo, lo * 1.0001]
-        stepped = (f"plant.coulomb_friction={cfg.plant.coulomb_friction * (1 + cfg.drift.coulomb_step)}"
-                   if step is not None else "")
-        eff0 = effective_friction("", grid)
-        row.update(tracking(res, cfg, (grid, eff0)))
-        if step is not None:                  # after the step the plant has the stepped Coulomb
-            eff1 = effective_friction(stepped, grid)
-            o = res["online"]
-            late = [(e, lo_, hi_) for t, e, lo_, hi_, ok in zip(o["t"], o["e"], o["e_lo"], o["e_hi"],
-                                                               o["believed"]) if ok and t > step]
-            row["effective_e_after_step"] = eff1[0]
-            row["inside_95_after_step"] = (float(np.mean([lo_ <= eff1[0] <= hi_ for _, lo_, hi_ in late]))
-                                           if late else None)
+        effective, grids = _effective(cfg, duration)
+        row.update(tracking(res, effective))
         row["fit_cpu_share"] = row["fit_cpu_s"] / max(cpu - row["fit_cpu_s"], 1e-9)
-        row["effective_e_grid"] = [grid, eff0]
+        row["effective_e_grid"] = grids
     return row
 
 
@@ -154,9 +166,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=300.0, help="simulated time per run [s]")
     ap.add_argument("--workers", type=int, default=2, help="processes")
     ap.add_argument("--json", default=None, help="write the rows here")
+    ap.add_argument("--scenario", action="append", choices=list(SCENARIOS), help="only these")
+    ap.add_argument("--mode", action="append", choices=list(MODES), help="only these")
     a = ap.parse_args(argv)
-    jobs = [(n, o) for n in SCENARIOS for o in ("window", "off")]
-    with ProcessPoolExecutor(a.workers) as pool:
+    jobs = [(n, o) for n in a.scenario or SCENARIOS for o in a.mode or MODES]
+    with ProcessPoolExecutor(min(a.workers, len(jobs))) as pool:
         rows = list(pool.map(run_one, *zip(*jobs), [a.duration] * len(jobs)))
     print(HEADER)
     for r in rows:

@@ -280,3 +280,37 @@ def test_event_log_is_on_the_timeline(mujoco_run):
     assert all(x is not None for x in t)
     assert t[0] == 0.0 and "closed loop" in str(text[0])
     assert len(t) >= len(res["bottoms"]) + 1
+
+
+def test_params_believed_beside_true(tmp_path):
+    """With a drift and the on-line re-identification, the recording holds the true e over time
+    (``real/params/e``) and the believed e with its 95 % interval (``virtual/params/...``), the
+    numbers of the run JSON, in one view of the blueprint."""
+    import rerun as rr
+
+    from yoyo.tools.viewer.rerun_logger import PARAMS_VIEW, blueprint
+
+    code, res, rrd = _cli(tmp_path, "run", "--duration", "8", "--no-progress", "--set",
+                          "drift.friction_rate=1.0", "--set", "observer.online=window", "--set",
+                          "observer.online_window=3", "--set", "observer.online_every=3", "--set",
+                          "observer.online_delay=1")
+    data = read_recording(rrd)
+    t, e = scalar_series(data, "/real/params/e")
+    assert np.allclose(e, res["drift"]["e"]) and np.allclose(t, res["drift"]["t"])
+    o = res["online"]
+    assert len(o["t"]) >= 3                          # the start and at least two fits
+    for k in ("e", "e_lo", "e_hi"):
+        t, v = scalar_series(data, f"/virtual/params/{k}")
+        assert np.allclose(v[:-1], o[k]) and v[-1] == o[k][-1]
+    lo, hi = scalar_series(data, "/virtual/params/e_lo")[1], scalar_series(data, "/virtual/params/e_hi")[1]
+    assert np.all(lo < hi)
+    assert len(rr.chunk.RrdReader(str(rrd)).blueprints()) == 1
+    views = [c for c in _views(blueprint().root_container) if getattr(c, "name", None) == PARAMS_VIEW]
+    assert len(views) == 1
+
+
+def _views(container):
+    out = []
+    for c in getattr(container, "contents", None) or []:
+        out += [c] + _views(c)
+    return out

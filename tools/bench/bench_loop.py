@@ -18,7 +18,9 @@ Keys (ratios: > 1 faster than the baseline, 1 the loop costs nothing beside it):
   the median closed-loop tick of the same 120 s run;
 - ``self_calibration_vs_run``: the drop self-calibration (a 6.5 s MuJoCo drop and its fit) over a
   60 s closed-loop run, both in wall time;
-- costs ``tick_p999_us``, ``tick_max_us``: the p99.9 and the maximum of the robot's own compute
+- ``online_tick_p999_vs_off``: the robot's per-tick p99.9 with ``observer.online = window``
+  (the fit's worker thread beside the loop) over the same without, two 120 s runs;
+- costs ``tick_p999_us``, ``tick_max_us`` (and ``online_tick_p999_us``, ``online_tick_max_us``): the p99.9 and the maximum of the robot's own compute
   per tick (``act`` + ``sense``, the plant excluded) over the 120 s run [µs];
   ``closed_loop_tick``, ``plant_loop_tick``, ``bare_mj_step_tick``, ``observer_event_update``,
   ``self_calibration`` [s].
@@ -122,18 +124,21 @@ def bench_closed_loop(cfg: Config, repeat: int = 3) -> dict:
         t_loop = min(t_loop, best_of(lambda loop=loop: loop.run(DURATION), 1)[0])
 
     spent, ticks, updates = robot_tick_times(cfg, TICK_RUN)
+    spent_online = robot_tick_times(cfg.with_overrides({"observer.online": "window"}), TICK_RUN)[0]
     tick = float(np.median(ticks))
     run = ClosedLoop.from_config(cfg, "mujoco")
     t_run, _ = best_of(lambda: run.run(CALIBRATION_RUN), 1)
     t_cal, _ = best_of(lambda: self_calibrate(cal_cfg.with_overrides({"observer.calibration": "drop"})), 1)
     ratios = {"closed_loop_vs_plant": t_plant / t_loop, "closed_loop_vs_bare_mj_step": t_bare / t_loop,
               "event_update_vs_tick": float(np.median(updates)) / tick if updates.size else float("nan"),
-              "self_calibration_vs_run": t_cal / t_run}
+              "self_calibration_vs_run": t_cal / t_run,
+              "online_tick_p999_vs_off": float(np.quantile(spent_online, 0.999) / np.quantile(spent, 0.999))}
     costs = {"closed_loop_tick": t_loop / n_ticks, "plant_loop_tick": t_plant / n_ticks,
              "bare_mj_step_tick": t_bare / n_ticks,
              "observer_event_update": float(np.median(updates)) if updates.size else float("nan"),
              "tick_p999_us": float(np.quantile(spent, 0.999)) * 1e6, "tick_max_us": float(spent.max()) * 1e6,
-             "self_calibration": t_cal}
+             "online_tick_p999_us": float(np.quantile(spent_online, 0.999)) * 1e6,
+             "online_tick_max_us": float(spent_online.max()) * 1e6, "self_calibration": t_cal}
     details = {"tick_run_s": TICK_RUN, "event_updates": int(updates.size),
                "robot_tick_median_us": float(np.median(spent)) * 1e6}
     return {"ratios": ratios, "costs": costs, "details": details}

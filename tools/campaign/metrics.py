@@ -52,6 +52,10 @@ METRIC_COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("calibration_error", "REAL", "max over m, r, J of |believed / true - 1| / tolerance (m 1%, r and J "
                                   "3%) of an accepted calibration (> 1: wrong) [-]"),
     ("loss_class", "TEXT", "not ok: " + " | ".join(LOSS_CLASSES) + "; null when ok"),
+    ("true_e_final", "REAL", "the true spin friction at the end (drift.* moves it) [N s/rad]"),
+    ("believed_e_final", "REAL", "the spin friction the robot believed at the end: the on-line "
+                                 "re-identification's last value, else the calibration's (null "
+                                 "without either) [N s/rad]"),
 )
 
 
@@ -104,7 +108,22 @@ def scenario_metrics(result: dict) -> dict:
         "calibration_status": str((result.get("calibration") or {}).get("status", "none")),
         "calibration_error": _float(calibration_error(result)),
         "loss_class": None if ok else loss_class(result),
+        **_friction(result),
     }
+
+
+def _friction(result: dict) -> dict:
+    """``true_e_final`` and ``believed_e_final`` (None where the result does not say)."""
+    drift, truth = result.get("drift"), result.get("truth_yoyo") or {}
+    true_e = drift["e"][-1] if drift else truth.get("e")
+    online, cal = result.get("online"), (result.get("calibration") or {})
+    if online:
+        believed = online["e"][-1]
+    elif cal.get("status") == "accepted":
+        believed = cal["params"]["e"]["value"]
+    else:
+        believed = None
+    return {"true_e_final": _float(true_e), "believed_e_final": _float(believed)}
 
 
 def calibration_error(result: dict) -> float | None:

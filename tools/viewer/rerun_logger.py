@@ -82,6 +82,33 @@ PLOTS = (("theta", "θ [rad]"), ("theta_dot", "θ̇ [rad/s]"), ("height", "y, y_
          ("effects", "MuJoCo effects"))
 
 
+#: the view of the believed spin friction (with its 95 % interval) against the true one
+PARAMS_VIEW = "spin friction e [N s/rad]: believed (95 %) vs true"
+
+
+def log_params(rec, result: dict, cfg) -> None:
+    """The true ``real/params/{e, coulomb_friction, l}`` (the JSON's ``drift``, else the config)
+    and the believed ``virtual/params/e`` (with ``e_lo``, ``e_hi``, the 95 % interval, from
+    ``online``; else the one value believed throughout)."""
+    t_end = float(result.get("t_end") or result.get("duration") or 0.0)
+    d = result.get("drift")
+    if d:
+        for k in ("e", "coulomb_friction", "l"):
+            _scalars(rec, f"real/params/{k}", d["t"], d[k])
+    else:
+        for k, v in (("e", cfg.yoyo.e), ("coulomb_friction", cfg.plant.coulomb_friction), ("l", cfg.yoyo.l)):
+            _scalars(rec, f"real/params/{k}", [0.0, t_end], [v, v])
+    o = result.get("online")
+    if o:
+        t = list(o["t"]) + [t_end]
+        for k in ("e", "e_lo", "e_hi"):
+            _scalars(rec, f"virtual/params/{k}", t, list(o[k]) + [o[k][-1]])
+    else:
+        cal = (result.get("calibration") or {}).get("params") or {}
+        e = cal["e"]["value"] if "e" in cal else cfg.model_params.e
+        _scalars(rec, "virtual/params/e", [0.0, t_end], [e, e])
+
+
 def blueprint(real: bool = True, virtual: bool = True, camera: bool = False) -> rrb.Blueprint:
     """Two 3D views side by side on top (and the MuJoCo camera with ``--render``), the time
     series below (one timeline links them all)."""
@@ -97,6 +124,8 @@ def blueprint(real: bool = True, virtual: bool = True, camera: bool = False) -> 
     if camera:
         views.append(rrb.Spatial2DView(origin="real/camera", name="MuJoCo camera"))
     plots = [rrb.TimeSeriesView(origin=f"plots/{key}", name=title) for key, title in PLOTS]
+    plots.append(rrb.TimeSeriesView(origin="/", contents=["+ /real/params/e", "+ /virtual/params/**"],
+                                    name=PARAMS_VIEW))
     bottom = rrb.Horizontal(rrb.Grid(*plots, grid_columns=3), rrb.TextLogView(origin="events",
                                                                                name="events"),
                             column_shares=[4, 1])
@@ -507,6 +536,7 @@ class RunLogger(Hook):
         """Flush; with the run's JSON, also mark the true bottoms and log the outcome."""
         self.flush()
         if result is not None:
+            log_params(self.rec, result, self.cfg)
             tb = [(b["t_true"], b["theta_dot"]) for b in result.get("bottoms", [])
                   if b.get("t_true") is not None]
             if tb:
