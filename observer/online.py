@@ -10,9 +10,17 @@ refits e to its last ``observer.online_window`` half cycles:
   is driven with; the hand's encoder is in x_i⁺ through the ILO's reset of y_t).
 - **Model**: the observer's own compiled model (:class:`~yoyo.observer.analytic.compiled.FastModel`),
   started at (t_i, x_i⁺) and driven by the logged commands; its next bottom t̂_{i+1}(e).
-- **Fit**: :func:`scipy.optimize.least_squares` on z = ln(e / e_belief) of the whitened residuals
+- **Fit**: :func:`scipy.optimize.least_squares` (multiple shooting, :func:`fit_window`) on
+  z = ln(e / e_belief) and the half cycles' start speeds, of the whitened residuals
   (t̂_{i+1}(e) − t_{i+1}) / σ_t, σ_t = ``observer.gap_timing_noise``; the interval from the
-  Jacobian with the residuals' own variance.
+  Jacobian with the residuals' own variance (not below the stated noise).
+
+Each half cycle's start speed is an unknown of its own (the ILO's estimate there is biased by the
+e it believed), so its bottom time alone can always be met; what pins e is where half cycles
+meet: the model's speed arriving at a bottom must be the next half cycle's start speed, within
+``observer.online_speed_noise`` (the model's own error over a half cycle). A first version that
+started each half cycle at the ILO's speed and fitted the times alone believed e 2.7x the truth
+after a doubling, on the plant the model is exact for, and then refused every later window.
 
 Only half cycles bounded by two corrected bottoms with none missed between enter. The half cycle
 is what e acts on: the friction torque e R θ̇ takes energy out of every climb and fall, so a
@@ -22,7 +30,7 @@ wrong e makes the model's next bottom early or late by an amount that grows with
 value and variance at first. It *ages*: P_b grows by (w e_b)² per second (a relative random
 walk, w = ``observer.online_walk``), so after the drop's 0.06 % a later window can still be
 believed. A fit passes the guard when it converged inside its bounds, covers at least half the
-window and its rms whitened residual is at most ``observer.online_guard``; it is then fused with
+window and its rms whitened residual (times and speed links) is at most ``observer.online_guard``; it is then fused with
 the aged belief (a Kalman update). A refused fit leaves the belief (and its ageing) as it is.
 
 **Determinism.** A fit started at bottom k runs in a worker thread and is believed at bottom
@@ -67,7 +75,7 @@ class WindowFit:
 
     e: float                 # fitted spin friction [N s/rad]
     std: float               # its standard deviation [N s/rad]
-    rms: float               # rms whitened bottom-time residual at the fit [-]
+    rms: float               # rms whitened residual at the fit (times and speed links) [-]
     n: int                   # half cycles used
     ok: bool                 # converged inside the bounds, with enough half cycles
     reason: str = ""
@@ -140,7 +148,7 @@ def fit_window(fast: FastModel, e_belief: float, segments: list, tick_t: np.ndar
                         diff_step=1e-4, xtol=1e-8, ftol=1e-10, x_scale="jac")
     z = float(sol.x[0])
     r = sol.fun
-    rms = float(np.sqrt(np.mean(r[:n] ** 2)))
+    rms = float(np.sqrt(np.mean(r * r)))
     J = sol.jac.toarray() if hasattr(sol.jac, "toarray") else np.asarray(sol.jac)
     dof = max(r.size - (n + 1), 1)
     try:
@@ -177,7 +185,7 @@ class OnlineFriction:
         o = cfg.observer
         self.every, self.window, self.delay = o.online_every, o.online_window, o.online_delay
         self.walk, self.guard, self.sigma_t = o.online_walk, o.online_guard, o.gap_timing_noise
-        self.sigma_speed = o.gap_speed_prior
+        self.sigma_speed = o.online_speed_noise
         self.dt = dt
         self.fast = FastModel.from_model(model, cfg.model.dt)      # the worker's own copy
         self.e, self.var = float(e0), float(std0) ** 2

@@ -370,9 +370,14 @@ class ObserverConfig:
     online_walk: float = _check(_range(0.0, 1.0), 0.02,
                                 "observer.online=window: the belief in e ages as a relative random "
                                 "walk of this much per sqrt(s), widening its interval [1/sqrt(s)]")
+    online_speed_noise: float = _check(_range(1e-4, 1.0), 0.015,
+                                       "observer.online=window: the model's own relative spin speed "
+                                       "error over a half cycle, against which the fit joins "
+                                       "consecutive half cycles [-]")
     online_guard: float = _check(_range(0.1, 100.0), 3.0,
-                                 "observer.online=window: a fit whose rms bottom-time residual "
-                                 "exceeds this many observer.gap_timing_noise is not believed [-]")
+                                 "observer.online=window: a fit whose rms whitened residual (bottom "
+                                 "times over observer.gap_timing_noise, speed links over "
+                                 "observer.online_speed_noise) exceeds this is not believed [-]")
     pairing_window: float = _check(_range(0.01, 1.0), 0.25,
                                    "a real pulse is paired with the model's own pulse within this "
                                    "time [s]; unpaired after it, the bottom angle is used")

@@ -149,3 +149,47 @@ def test_reidentification_follows_a_doubled_friction_and_off_does_not(stepped):
     # and the observer's spin speed is better for it over the last 10 bottoms
     late = lambda r: np.mean([abs(b["theta_dot_error"]) for b in r["bottoms"][-10:]])  # noqa: E731
     assert late(on) < late(off)
+
+
+SHORT = ["observer.calibration=none", "drift.friction_rate=1.0", "observer.online=window",
+         "observer.online_window=3", "observer.online_every=3", "observer.online_delay=1"]
+
+
+def test_a_fit_is_believed_at_its_bottom_whatever_the_wall_clock(monkeypatch):
+    """The same config gives the same numbers when the worker is slow: a fit started at bottom k
+    is believed at bottom k + observer.online_delay (the loop waits for it there)."""
+    import time
+
+    from yoyo.observer import online
+
+    cfg = load_config(overrides=SHORT)
+    fast = ClosedLoop.from_config(cfg).run(10.0).to_json()
+    fit = online.fit_window
+
+    def slow(*args, **kwargs):
+        time.sleep(0.3)                              # longer than the bottoms' spacing in ticks
+        return fit(*args, **kwargs)
+
+    monkeypatch.setattr(online, "fit_window", slow)
+    slowed = ClosedLoop.from_config(cfg).run(10.0).to_json()
+    assert sum(fast["online"]["believed"]) >= 2
+    numbers = lambda o: {k: v for k, v in o.items() if k != "fit_cpu"}   # noqa: E731 (a clock)
+    assert numbers(slowed["online"]) == numbers(fast["online"]) and slowed["bottoms"] == fast["bottoms"]
+
+
+def test_a_refused_fit_leaves_the_belief_and_its_interval_widens():
+    """A guard of 0.1 (rms whitened residual) against a model speed error of 1e-3 over a half
+    cycle refuses every fit here (their rms was 0.17-0.32 when measured), so e stays what it
+    was, its 95 % interval widens with time (the ageing random walk) and nothing reaches the
+    observer."""
+    over = [k for k in SHORT if not k.startswith("observer.online_window")]
+    cfg = load_config(overrides=over + ["observer.online_window=6", "observer.online_speed_noise=1e-3",
+                                        "observer.online_guard=0.1"])
+    loop = ClosedLoop.from_config(cfg)
+    o = loop.run(14.0).to_json()["online"]
+    assert len(o["t"]) >= 3 and not any(o["believed"])
+    assert all("guard" in r for r in o["reason"][1:])
+    assert set(o["e"]) == {cfg.model_params.e}
+    width = np.subtract(o["e_hi"], o["e_lo"])
+    assert np.all(np.diff(width) > 0)
+    assert loop.robot.observer.prop.fast.friction == cfg.model_params.e
