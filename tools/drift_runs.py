@@ -126,6 +126,12 @@ def _effective(cfg, duration: float):
     return effective, [grid, before, after]
 
 
+#: how the robot believes e: re-identified on line, the drop's throughout, or the ILO's own
+#: friction state (``observer.estimate_friction``, the older on-line estimate)
+MODES = {"window": ["observer.online=window"], "off": ["observer.online=off"],
+         "friction-state": ["observer.online=off", "observer.estimate_friction=true"]}
+
+
 def run_one(name: str, online: str, duration: float) -> dict:
     over = SCENARIOS[name].split() + MODES[online]
     cfg = load_config(overrides=over)
