@@ -26,7 +26,7 @@ from __future__ import annotations
 from yoyo.config import Config, ConfigError
 from yoyo.control.hooks import Hook
 
-__all__ = ["Drift", "drifted", "drift_hooks", "is_drifting", "DRIFT_RECORD_PERIOD"]
+__all__ = ["Drift", "drifted", "drift_hooks", "is_drifting", "check_plant", "DRIFT_RECORD_PERIOD"]
 
 #: the run JSON's ``drift`` samples the true parameters this often [s] (and at every step)
 DRIFT_RECORD_PERIOD = 1.0
@@ -69,10 +69,7 @@ class Drift(Hook):
         self._applied: dict[str, float] = {}
 
     def start(self, loop) -> None:
-        for name in ("set_spin_friction", "set_coulomb_friction", "set_string_length", "params"):
-            if not hasattr(loop.plant, name):
-                raise ConfigError(f"drift: the {loop.plant.name} plant cannot change its yo-yo during "
-                                  f"a run, allowed only with the mujoco plant")
+        check_plant(loop.plant)
         self.record = {k: [] for k in self.record}
         self._next_sample = 0.0
         self._applied = {}
@@ -105,6 +102,14 @@ class Drift(Hook):
     def finish(self, loop, result) -> None:
         self._sample(loop.plant.time, loop.plant.params())
         result.drift = self.record
+
+
+def check_plant(plant) -> None:
+    """Raise :class:`~yoyo.config.ConfigError` (one line) unless ``plant`` can change its yo-yo."""
+    for name in ("set_spin_friction", "set_coulomb_friction", "set_string_length", "params"):
+        if not hasattr(plant, name):
+            raise ConfigError(f"drift: the {plant.name} plant cannot change its yo-yo during a run, "
+                              f"allowed only with the mujoco plant")
 
 
 def drift_hooks(cfg: Config) -> list[Hook]:

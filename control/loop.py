@@ -26,7 +26,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from yoyo.config import Config, ConfigError
-from yoyo.control.drift import drift_hooks
+from yoyo.control.drift import check_plant, drift_hooks
 from yoyo.control.faults import fault_hooks
 from yoyo.control.hooks import Hook, Progress, StopRules, StopRun
 from yoyo.control.robot import Robot
@@ -88,6 +88,9 @@ class ClosedLoop:
         ``observer.calibration = drop`` the robot first calibrates its yo-yo
         (:func:`yoyo.control.drop_test.self_calibrate`) and believes what it found."""
         p = make_plant(cfg, plant)
+        drift = drift_hooks(cfg)
+        if drift:
+            check_plant(p)                       # before the drop calibration, not after it
         dt = control_substeps(1.0 / cfg.run.control_rate, p.timestep) * p.timestep
         robot_cfg, calibration, e_std = cfg, None, None
         if cfg.observer.calibration == "drop":
@@ -98,7 +101,7 @@ class ClosedLoop:
             if calibration.get("status") == "accepted":
                 e_std = calibration["params"]["e"]["std"]
         loop = cls(p, Robot(robot_cfg, dt, friction_std=e_std), cfg,
-                   list(fault_hooks(cfg, dt)) + drift_hooks(cfg) + list(hooks))
+                   list(fault_hooks(cfg, dt)) + drift + list(hooks))
         loop.calibration = calibration
         return loop
 

@@ -50,6 +50,11 @@ def print_summary(res: dict) -> None:
     print(f"  final V                      {fmt(s['final_V'], '.3e')} J^2")
     print(f"  |theta_dot est. error| after 3rd event: max {fmt(s['max_theta_dot_error_after_3'], '.2%')}, "
           f"mean {fmt(s['mean_theta_dot_error_after_3'], '.2%')}")
+    o = res.get("online")
+    if o:
+        true_e = f", true e now {res['drift']['e'][-1]:.4g}" if res.get("drift") else ""
+        print(f"  on-line e: {sum(o['believed'])} of {len(o['t']) - 1} fits believed, e "
+              f"{o['e'][-1]:.4g} (95% {o['e_lo'][-1]:.4g}..{o['e_hi'][-1]:.4g}) N s/rad{true_e}")
 
 
 def run(args, cfg: Config) -> dict:
