@@ -193,3 +193,30 @@ def test_a_refused_fit_leaves_the_belief_and_its_interval_widens():
     width = np.subtract(o["e_hi"], o["e_lo"])
     assert np.all(np.diff(width) > 0)
     assert loop.robot.observer.prop.fast.friction == cfg.model_params.e
+
+
+def test_the_campaign_rows_say_what_e_was_believed_and_true(stepped):
+    """``true_e_final`` is the drifted truth at the end, ``believed_e_final`` the on-line belief
+    (window) or the drop's value (off)."""
+    from yoyo.tools.campaign.metrics import scenario_metrics
+
+    on, off = (scenario_metrics(stepped[k]) for k in ("window", "off"))
+    assert on["true_e_final"] == off["true_e_final"] == pytest.approx(2 * load_config().yoyo.e)
+    assert on["believed_e_final"] == stepped["window"]["online"]["e"][-1]
+    assert off["believed_e_final"] == stepped["off"]["calibration"]["params"]["e"]["value"]
+
+
+def test_the_drift_runs_judge_a_ramp_and_a_step_by_their_own_criteria():
+    """A ramp is held to every bottom after the 10th and every 60 s climb spread; a step only to
+    the bottoms from 30 s after it (the issue's criteria, tools/drift_runs.py)."""
+    from yoyo.tools.drift_runs import criteria
+
+    bottoms = [{"t": float(k), "theta_dot_error": 0.05 if k == 70 else 0.001, "status": "corrected",
+                "innovation": [0.01]} for k in range(200)]
+    apexes = [{"t": k + 0.5, "climb": 0.05 * (1.2 if k == 150 else 1.0)} for k in range(200)]
+    res = {"status": "ok", "bottoms": bottoms, "apexes": apexes, "t_end": 200.0}
+    ramp, step = criteria(res), criteria(res, step_time=60.0)
+    assert ramp["max_error"] == 0.05 and not ramp["met"]          # the 5% bottom at 70 s
+    # its 60 s window holds 60 climbs, one 20% up: max |c / mean - 1| = 0.2 (59/60) / (1 + 0.2/60)
+    assert ramp["max_window_spread"] == pytest.approx(0.2 * 59 / 60 / (1 + 0.2 / 60), rel=1e-9)
+    assert step["max_error_after_recovery"] == 0.001 and step["met"]   # 70 s is within 30 s of 60 s
