@@ -19,8 +19,13 @@ Each half cycle's start speed is an unknown of its own (the ILO's estimate there
 e it believed), so its bottom time alone can always be met; what pins e is where half cycles
 meet: the model's speed arriving at a bottom must be the next half cycle's start speed, within
 ``observer.online_speed_noise`` (the model's own error over a half cycle). A first version that
-started each half cycle at the ILO's speed and fitted the times alone believed e 2.7x the truth
-after a doubling, on the plant the model is exact for, and then refused every later window.
+started each half cycle at the ILO's speed and fitted the times alone believed about twice the
+effective e after a doubling on the analytic-equivalent plant, and then refused every later
+window.
+
+The refit runs on a fixed schedule (every ``observer.online_every`` bottoms), not on a trend of
+the innovations: the cost stays flat and the numbers deterministic, and the ageing already lets
+a changed e in.
 
 Only half cycles bounded by two corrected bottoms with none missed between enter. The half cycle
 is what e acts on: the friction torque e R θ̇ takes energy out of every climb and fall, so a
