@@ -360,14 +360,14 @@ class ObserverConfig:
                          "off (it believes the drop calibration throughout), or window (it refits e "
                          "from its own closed-loop log every observer.online_every bottoms; "
                          "observer/online.py)")
-    online_every: int = _check(_integer(1, 1000), 10, "observer.online=window: bottoms between fits")
-    online_window: int = _check(_integer(2, 1000), 10,
+    online_every: int = _check(_integer(1, 1000), 6, "observer.online=window: bottoms between fits")
+    online_window: int = _check(_integer(2, 1000), 6,
                                 "observer.online=window: half cycles (bottom to bottom) in each fit")
-    online_delay: int = _check(_integer(1, 100), 2,
+    online_delay: int = _check(_integer(1, 100), 1,
                                "observer.online=window: a fit started at bottom k is believed at "
                                "bottom k + this (whatever the wall clock: the same seed, the same "
                                "numbers)")
-    online_walk: float = _check(_range(0.0, 1.0), 0.02,
+    online_walk: float = _check(_range(0.0, 1.0), 0.05,
                                 "observer.online=window: the belief in e ages as a relative random "
                                 "walk of this much per sqrt(s), widening its interval [1/sqrt(s)]")
     online_speed_noise: float = _check(_range(1e-4, 1.0), 0.015,

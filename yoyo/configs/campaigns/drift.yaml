@@ -2,15 +2,15 @@
 # Coulomb friction steps and its string creeps (drift.*), each drawn over its range, on TABLE II's
 # yo-yo with the default drop self-calibration. The robot re-identifies e on line or believes its
 # drop throughout (observer.online, a grid factor). This varies the truth over time, not the
-# belief. 100 Latin-hypercube draws x 2, 120 s each.
+# belief. 60 Latin-hypercube draws x 2, 120 s each.
 #   yoyo campaign run drift --out runs/drift
 #   yoyo campaign report runs/drift --out runs/drift/report
 name: drift
-description: the true yo-yo drifting (drift.friction_rate, friction_step, coulomb_step, string_rate and the step times), with and without on-line re-identification, 100 LHS draws x 2, 120 s
+description: the true yo-yo drifting (drift.friction_rate, friction_step, coulomb_step, string_rate and the step times), with and without on-line re-identification, 60 LHS draws x 2, 120 s
 duration: 120
 seed: 0
 seeds: 1
-samples: 100
+samples: 60
 factors:
   drift.friction_rate: {uniform: [0.0, 0.4]}          # 1/min  (0.4: +80 % over 120 s)
   drift.friction_step: {uniform: [0.0, 1.0]}          # -      (e x 1..2 at the step)
