@@ -1,7 +1,8 @@
 """The figure of docs/robustness.md ("A twin that stays in sync"): the spin friction doubling
 over 300 s, what the robot believes with and without on-line re-identification, and its θ̇ error.
 
-    yoyo run --duration 300 --no-rerun --set drift.friction_rate=0.2 --set observer.online=window --json on.json
+    yoyo run --duration 300 --no-rerun --set drift.friction_rate=0.2 --set observer.online=window \
+        --json on.json
     yoyo run --duration 300 --no-rerun --set drift.friction_rate=0.2 --json off.json
     python -m yoyo.tools.drift_runs --scenario "friction ramp x2 / 300 s" --mode window --json rows.json
     python docs/drift_figure.py on.json off.json rows.json docs/drift_tracking.png
@@ -30,7 +31,8 @@ def main(on_path: str, off_path: str, rows_path: str, out: str) -> None:
     fig, (ax, bx) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     t = np.array(d["t"])
     ax.plot(t, d["e"], color="0.4", label="true yoyo.e (drift)")
-    ax.plot(t, np.interp(d["e"], grid, eff), color="k", lw=2, label="effective e (drop fit on the plant then)")
+    ax.plot(t, np.interp(d["e"], grid, eff), color="k", lw=2,
+            label="effective e (drop fit on the plant then)")
     ax.step(o["t"], o["e"], where="post", color="tab:blue", label="believed, observer.online=window")
     ax.fill_between(o["t"], o["e_lo"], o["e_hi"], step="post", color="tab:blue", alpha=0.25,
                     label="its 95% interval")

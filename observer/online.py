@@ -35,7 +35,8 @@ wrong e makes the model's next bottom early or late by an amount that grows with
 value and variance at first. It *ages*: P_b grows by (w e_b)² per second (a relative random
 walk, w = ``observer.online_walk``), so after the drop's 0.06 % a later window can still be
 believed. A fit passes the guard when it converged inside its bounds, covers at least half the
-window and its rms whitened residual (times and speed links) is at most ``observer.online_guard``; it is then fused with
+window and its rms whitened residual (times and speed links) is at most
+``observer.online_guard``; it is then fused with
 the aged belief (a Kalman update). A refused fit leaves the belief (and its ageing) as it is.
 
 **Determinism.** A fit started at bottom k runs in a worker thread and is believed at bottom

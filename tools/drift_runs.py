@@ -164,7 +164,8 @@ def format_row(r: dict) -> str:
 
 HEADER = ("| scenario | online | status | max θ̇ err after 10th | same, after recovery | "
           "max 60 s climb spread | mean abs θ innovation, last half [rad] | effective e in 95% | "
-          "max e error vs effective | fit CPU / loop CPU | met |\n|---|---|---|---|---|---|---|---|---|---|---|")
+          "max e error vs effective | fit CPU / loop CPU | met |\n"
+          "|---|---|---|---|---|---|---|---|---|---|---|")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,7 +20,8 @@ Keys (ratios: > 1 faster than the baseline, 1 the loop costs nothing beside it):
   60 s closed-loop run, both in wall time;
 - ``online_tick_p999_vs_off``: the robot's per-tick p99.9 with ``observer.online = window``
   (the fit's worker thread beside the loop) over the same without, two 120 s runs;
-- costs ``tick_p999_us``, ``tick_max_us`` (and ``online_tick_p999_us``, ``online_tick_max_us``): the p99.9 and the maximum of the robot's own compute
+- costs ``tick_p999_us``, ``tick_max_us`` (and ``online_tick_p999_us``, ``online_tick_max_us``):
+  the p99.9 and the maximum of the robot's own compute
   per tick (``act`` + ``sense``, the plant excluded) over the 120 s run [µs];
   ``closed_loop_tick``, ``plant_loop_tick``, ``bare_mj_step_tick``, ``observer_event_update``,
   ``self_calibration`` [s].
