@@ -260,5 +260,5 @@ def test_recording_loads_in_the_web_viewer(tmp_path):
     missing = file_entities - set(_entities(seen_rec))
     assert not missing, sorted(missing)
     want = _views(_entities(expected_bp, blueprint=True))
-    assert len(want) == 2 + 9 + 1                      # two 3D views, nine plots, the event log
+    assert len(want) == 2 + 10 + 1     # two 3D views, nine plots and the parameters, the event log
     assert _views(_entities(seen_bp, blueprint=True)) == want
