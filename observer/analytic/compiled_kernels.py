@@ -49,6 +49,10 @@ ST_OK, ST_REWOUND_RIGHT, ST_REWOUND_LEFT, ST_DEAD, ST_FULL = 0, 1, 2, 3, 4
 
 _jit = njit(cache=True, error_model="numpy")
 _jit_inline = njit(cache=True, error_model="numpy", inline="always")
+#: the entry points a Python caller runs for long (a tick, a horizon) release the GIL meanwhile,
+#: so that the on-line re-identification's worker thread (observer/online.py) does not hold up
+#: the robot's tick while it propagates (and the other way round); the numbers are the same
+_jit_nogil = njit(cache=True, error_model="numpy", nogil=True)
 
 
 @_jit_inline
@@ -495,7 +499,7 @@ def _run(P, xt, kt, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record, grow):
     return t, xt, kt, nev, ntr, status, ev, tr
 
 
-@_jit
+@_jit_nogil
 def run_tick(P, x, t, t_end, dt, u_y, ev, rs):
     """The per-tick entry: x (array) advanced in place, k recomputed at the start with this
     tick's u_y, no recording, no allocation. Returns (t reached, events in ev, status)."""
@@ -508,7 +512,7 @@ def run_tick(P, x, t, t_end, dt, u_y, ev, rs):
     return t, nev, status
 
 
-@_jit
+@_jit_nogil
 def run_zoh(P, x, t0, tick, u_seq, dt):
     """len(u_seq) ticks of length ``tick`` from t0, u_y = u_seq[i] on [t0 + i tick, t0 + (i+1)
     tick]: the same values as calling run_tick once per tick. Returns (t, status, events)."""
