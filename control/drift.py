@@ -64,14 +64,19 @@ class Drift(Hook):
 
     def __init__(self, cfg: Config):
         self.cfg = cfg
+        d = cfg.drift
+        self._steps = [ts for s, ts in ((d.friction_step, d.friction_step_time),
+                                        (d.coulomb_step, d.coulomb_step_time)) if s]
         self.record: dict[str, list[float]] = {"t": [], "e": [], "coulomb_friction": [], "l": []}
         self._next_sample = 0.0
+        self._t = -1.0                     # the time of the last tick [s]
         self._applied: dict[str, float] = {}
 
     def start(self, loop) -> None:
         check_plant(loop.plant)
         self.record = {k: [] for k in self.record}
         self._next_sample = 0.0
+        self._t = -1.0
         self._applied = {}
         self.after_step(loop)
 
@@ -80,16 +85,14 @@ class Drift(Hook):
         t = plant.time
         now = drifted(self.cfg, t)
         a = self._applied
-        stepped = False
         if now["e"] != a.get("e"):
             plant.set_spin_friction(now["e"])
-            stepped = "e" in a and abs(now["e"] - a["e"]) > 1e-3 * abs(a["e"])
         if now["coulomb_friction"] != a.get("coulomb_friction"):
             plant.set_coulomb_friction(now["coulomb_friction"])
-            stepped = stepped or "coulomb_friction" in a
         if now["l"] != a.get("l"):
             plant.set_string_length(now["l"])
-        self._applied = now
+        stepped = any(self._t < ts <= t for ts in self._steps) and self._t >= 0.0
+        self._applied, self._t = now, t
         if t >= self._next_sample or stepped:
             self._sample(t, plant.params())
             self._next_sample = t + DRIFT_RECORD_PERIOD

@@ -38,9 +38,6 @@ __all__ = ["Robot"]
 
 #: encoder history kept to look up the hand height at a past event time [s]
 ENCODER_HISTORY = 2.0
-#: the on-line re-identification's first belief in e when no calibration gave one: this
-#: relative standard deviation about ``model.params.e`` [-]
-ONLINE_PRIOR = 0.05
 
 
 class Robot:
@@ -57,7 +54,7 @@ class Robot:
     friction_std : float, optional
         The standard deviation of the believed e [N s/rad] (the drop calibration's), where the
         on-line re-identification (``observer.online = window``) starts from; default
-        :data:`ONLINE_PRIOR` × e.
+        :data:`~yoyo.observer.online.PRIOR` × e.
     """
 
     def __init__(self, cfg: Config, dt: float, friction_std: float | None = None):
@@ -88,9 +85,7 @@ class Robot:
         self.last_event_t = 0.0              # last accepted bottom [s]
         self.online = None
         if cfg.observer.online == "window":
-            e = cfg.model_params.e
-            self.online = OnlineFriction(cfg, obs.model, dt, e,
-                                         ONLINE_PRIOR * e if friction_std is None else friction_std)
+            self.online = OnlineFriction(cfg, obs.model, dt, cfg.model_params.e, friction_std)
 
     # -- one tick -------------------------------------------------------------------------------
 
@@ -173,7 +168,7 @@ class Robot:
 
     def _reidentify(self, t: float, single: bool) -> None:
         """Hand the accepted bottom to the on-line re-identification; believe what it returns."""
-        e = self.online.bottom(t, self.observer.corrected[1], single)
+        e = self.online.bottom(t, self.observer.corrected_state, single)
         if e is not None:
             self.observer.prop.fast.friction = e      # the virtual yo-yo's, from now on
             self.controller.set_friction(e)

@@ -54,6 +54,7 @@ from __future__ import annotations
 import math
 import time
 from bisect import bisect_left
+from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -64,13 +65,15 @@ from yoyo.config import Config
 from yoyo.observer.analytic.compiled import FastModel
 from yoyo.observer.analytic.dynamics import STATE_NAMES, YoyoModel
 
-__all__ = ["OnlineFriction", "WindowFit", "fit_window", "Z_BOUND", "Z95"]
+__all__ = ["OnlineFriction", "WindowFit", "fit_window", "Z_BOUND", "Z95", "PRIOR"]
 
 #: the fit's bound on |ln(e / e_belief)| (a factor e^1.6 ≈ 5 either way)
 Z_BOUND = math.log(5.0)
 #: the two-sided 95 % quantile of the normal distribution
 Z95 = 1.959963984540054
 THETA_DOT = STATE_NAMES.index("theta_dot")
+#: the first belief's relative standard deviation when no calibration gave one [-]
+PRIOR = 0.05
 #: the model is run this far past the measured next bottom, to find its own [s]
 OVERRUN = 0.25
 
@@ -183,22 +186,27 @@ class OnlineFriction:
         The observer's model (θ_s held, hand force-driven).
     dt : float
         Control period [s].
-    e0, std0 : float
-        The belief to start from [N s/rad] (the drop calibration's value and standard deviation).
+    e0 : float
+        The belief to start from [N s/rad] (the drop calibration's value).
+    std0 : float, optional
+        Its standard deviation [N s/rad] (the drop calibration's; default :data:`PRIOR` × e0).
     """
 
-    def __init__(self, cfg: Config, model: YoyoModel, dt: float, e0: float, std0: float):
+    def __init__(self, cfg: Config, model: YoyoModel, dt: float, e0: float, std0: float | None = None):
         o = cfg.observer
         self.every, self.window, self.delay = o.online_every, o.online_window, o.online_delay
         self.walk, self.guard, self.sigma_t = o.online_walk, o.online_guard, o.gap_timing_noise
         self.sigma_speed = o.online_speed_noise
         self.dt = dt
         self.fast = FastModel.from_model(model, cfg.model.dt)      # the worker's own copy
-        self.e, self.var = float(e0), float(std0) ** 2
+        self.e = float(e0)
+        self.var = float(PRIOR * e0 if std0 is None else std0) ** 2
         self._t_belief = 0.0
         self._ticks_t: list[float] = []
         self._ticks_u: list[float] = []
-        self._bottoms: list[tuple] = []     # (t_i, x_i⁺, corrected with none missed before it)
+        # the last window + 1 bottoms: (t_i, x_i⁺, corrected with none missed before it)
+        self._bottoms: deque[tuple] = deque(maxlen=self.window + 1)
+        self._k = -1                        # the index of the last bottom
         self._pending: list[tuple[int, Future]] = []
         self._pool: ThreadPoolExecutor | None = None
         self.record: dict[str, list] = {k: [] for k in (
@@ -217,7 +225,7 @@ class OnlineFriction:
         """An accepted bottom at t [s], corrected to ``x_after``; ``single``: corrected one half
         cycle after the last (none missed). Returns the new belief in e when one is taken now."""
         self._bottoms.append((t, np.array(x_after, dtype=float), single))
-        k = len(self._bottoms) - 1
+        self._k = k = self._k + 1
         new = None
         while self._pending and self._pending[0][0] <= k:
             _, fut = self._pending.pop(0)
@@ -237,8 +245,7 @@ class OnlineFriction:
 
     def _submit(self) -> Future:
         b = self._bottoms
-        segs = [(b[i - 1][0], b[i - 1][1], b[i][0]) for i in range(len(b) - self.window, len(b))
-                if b[i][2]]
+        segs = [(b[i - 1][0], b[i - 1][1], b[i][0]) for i in range(1, len(b)) if b[i][2]]
         tick_t = np.array(self._ticks_t)
         tick_u = np.array(self._ticks_u)
         if self._pool is None:
@@ -280,13 +287,7 @@ class OnlineFriction:
         rec["fit_cpu"].append(fit.cpu if fit else 0.0)
 
     def _trim(self) -> None:
-        """Keep only the ticks and states the next window can need."""
-        reach = self.window + 2
-        b = self._bottoms
-        if len(b) <= reach:
-            return
-        j = bisect_left(self._ticks_t, b[-reach][0] - 0.1)
+        """Keep only the ticks the next window can need (from its first bottom on)."""
+        j = bisect_left(self._ticks_t, self._bottoms[0][0] - 0.1)
         if j:
             del self._ticks_t[:j], self._ticks_u[:j]
-        t_i, _, single = b[-reach - 1]
-        b[-reach - 1] = (t_i, None, single)        # bottom indices count on: drop the state only

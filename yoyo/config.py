@@ -554,7 +554,7 @@ class FaultsConfig:
 
 @dataclass(frozen=True)
 class DriftConfig:
-    """The true yo-yo changing while it plays (``yoyo.twin.drift``): the MuJoCo plant's spin
+    """The true yo-yo changing while it plays (``yoyo.control.drift``): the MuJoCo plant's spin
     friction, Coulomb friction and string length move over time; all off by default. Ground
     truth the robot never reads (the run JSON's ``drift``, Rerun's ``real/params/...``)."""
 

@@ -195,8 +195,8 @@ class ImpulsiveLuenbergerObserver:
         self._tracking = False          # the last accepted bottom was corrected, not resynced
         self._doubted = 0               # far pulses rejected in a row since the last bottom
         self._seg = 0                   # accepted corrections so far (the history's segments)
-        #: (t, x) of the last accepted correction: the virtual state it set at the event time
-        self.corrected: tuple[float, np.ndarray] | None = None
+        #: the virtual state the last accepted correction set, at its event time
+        self.corrected_state: np.ndarray | None = None
 
     # -- propagation (observer.propagator: compiled model, incremental Φ) -----------------------
 
@@ -315,7 +315,7 @@ class ImpulsiveLuenbergerObserver:
         z[self.hand_slot] = y_t                      # hand height from the encoder
         if upd.status != "rejected":
             self._accept(upd, z)
-            self.corrected = (t_event, self.x.copy())
+            self.corrected_state = self.x.copy()
         upd.theta_dot_after = float(self.x[THETA_DOT])
         self.updates.append(upd)
         for tick in replay:                  # the ticks since t_event, with their inputs

@@ -86,10 +86,10 @@ PLOTS = (("theta", "θ [rad]"), ("theta_dot", "θ̇ [rad/s]"), ("height", "y, y_
 PARAMS_VIEW = "spin friction e [N s/rad]: believed (95 %) vs true"
 
 
-def log_params(rec, result: dict, cfg) -> None:
+def log_params(rec, result: dict, cfg, believed_e: float) -> None:
     """The true ``real/params/{e, coulomb_friction, l}`` (the JSON's ``drift``, else the config)
     and the believed ``virtual/params/e`` (with ``e_lo``, ``e_hi``, the 95 % interval, from
-    ``online``; else the one value believed throughout)."""
+    ``online``; else ``believed_e``, the one value believed throughout)."""
     t_end = float(result.get("t_end") or result.get("duration") or 0.0)
     d = result.get("drift")
     if d:
@@ -104,9 +104,7 @@ def log_params(rec, result: dict, cfg) -> None:
         for k in ("e", "e_lo", "e_hi"):
             _scalars(rec, f"virtual/params/{k}", t, list(o[k]) + [o[k][-1]])
     else:
-        cal = (result.get("calibration") or {}).get("params") or {}
-        e = cal["e"]["value"] if "e" in cal else cfg.model_params.e
-        _scalars(rec, "virtual/params/e", [0.0, t_end], [e, e])
+        _scalars(rec, "virtual/params/e", [0.0, t_end], [believed_e, believed_e])
 
 
 def blueprint(real: bool = True, virtual: bool = True, camera: bool = False) -> rrb.Blueprint:
@@ -536,7 +534,7 @@ class RunLogger(Hook):
         """Flush; with the run's JSON, also mark the true bottoms and log the outcome."""
         self.flush()
         if result is not None:
-            log_params(self.rec, result, self.cfg)
+            log_params(self.rec, result, self.cfg, self._model.params.e)
             tb = [(b["t_true"], b["theta_dot"]) for b in result.get("bottoms", [])
                   if b.get("t_true") is not None]
             if tb:
