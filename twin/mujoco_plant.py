@@ -308,7 +308,7 @@ class MujocoPlant:
         self._ff = float(weight)
         self.set_hand_force(self.hand_force_command)
 
-    # -- the yo-yo changing in place (yoyo.twin.drift) -------------------------------------------
+    # -- the yo-yo changing in place (yoyo.control.drift) -------------------------------------------
 
     def params(self) -> dict[str, float]:
         """The true yo-yo's parameters that a drift can change, now (ground truth): the spin
