@@ -445,8 +445,9 @@ class ControlConfig:
     ki: float = _check(nonnegative, 100.0, "K_i of Eq. (25) (units of 1/xi)")
     kd: float = _check(nonnegative, 0.0, "K_d of Eq. (25) (units of s/xi)")
     max_force: float = _check(positive, 10.0,
-                              "bound on the controller's force |F_y| [N] (10 N: 33 mm of hand travel on the "
-                              "300 N/m servo; a slow, lossy yo-yo needs 6-9 N, TABLE II's under 5)")
+                              "bound on the controller's force |F_y| [N] (10 N: 33 mm of hand travel on "
+                              "the 300 N/m servo; a slow, lossy yo-yo was measured to need up to 8 N, "
+                              "TABLE II's under 5)")
     E_d: float | None = _check(_optional(positive), None,
                                "target spin energy [J]; null: the energy at the first bottom")
     xi_target: float = _check(nonnegative, 0.0, "xi_* of Eq. (25), the target of V at bottoms [J^2]")

@@ -201,9 +201,8 @@ def test_random_plant_under_random_hand_forces(seed):
 
 
 @pytest.mark.xfail(strict=True, reason="known defect: under instantaneous 10 N hand steps the hand "
-                   "contact gains ~1e-2 J within 1 s (seed 0: 9.8e-3 J at 1.25e-4 s and the same at "
-                   "6.25e-5 s, so not the bookkeeping's first-order error; 2.3e-3 J with "
-                   "plant.hand_contact=false); see docs/limits.md")
+                   "contact gains energy, not the energy book's first-order error (the figures: "
+                   "docs/limits.md, 'The hand contact under instantaneous force steps')")
 def test_hand_contact_under_10_N_steps_gains_no_energy():
     res = run_random_plant(0, SECONDS, jerk=10.0)
     assert res["max_window_rise"] <= RUNAWAY_TOL, res
