@@ -10,9 +10,20 @@ FastModel` (numba; ~1 µs per tick instead of ~150 µs for the Python model) and
 central differences of its compiled vector field. The Python model is kept for the (rare)
 saltation matrices. ``tests/test_propagator.py`` checks Φ and the state against the Python
 :func:`~yoyo.observer.analytic.linearize.transition_matrix`.
+
+Φ's factors are **deferred** (:class:`Deferred`): a piece's Jacobian, its ``expm`` and a switch's
+saltation matrix are recorded with the inputs they need when the propagation reaches them, and
+computed later, at most one per call of :meth:`Propagator.drain` (the observer drains once per
+tick), or when :attr:`Propagator.Phi` is read. The same functions run on the same inputs and the
+product keeps its order, so Φ is bit-identical to computing it on the spot; what moves is when
+the work is done. An ILO correction replays ~70 ticks through a piece edge or two and often a
+phase switch: before, that work (~2 ms, mostly the Python saltation matrix) fell on the tick of
+the correction; now it is spread over the ticks after it (issue 20).
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 from scipy.linalg import expm
@@ -21,14 +32,45 @@ from yoyo.observer.analytic.compiled import FastModel
 from yoyo.observer.analytic.dynamics import Phase, YoyoModel
 from yoyo.observer.analytic.linearize import saltation, state_indices
 
-__all__ = ["Propagator"]
+__all__ = ["Propagator", "Deferred"]
+
+
+class Deferred:
+    """A matrix computed when first asked for (:meth:`get`), from ``fn(*args)``; arguments that are
+    themselves :class:`Deferred` are asked for first. Memoised: computed once, then its inputs are
+    dropped."""
+
+    __slots__ = ("fn", "args", "value")
+
+    def __init__(self, fn, *args):
+        self.fn, self.args, self.value = fn, args, None
+
+    @classmethod
+    def of(cls, value: np.ndarray) -> Deferred:
+        """One that is already computed."""
+        out = cls(None)
+        out.value = value
+        return out
+
+    def get(self) -> np.ndarray:
+        if self.value is None:
+            args = [a.get() if type(a) is Deferred else a for a in self.args]
+            self.value = self.fn(*args)
+            self.fn = self.args = None
+        return self.value
+
+
+def _expm_times(A: np.ndarray, duration: float, Phi: np.ndarray) -> np.ndarray:
+    """A piece's factor times Φ so far: e^{A Δ} Φ."""
+    return expm(A * duration) @ Phi
 
 
 class Propagator:
     """Virtual state ``x`` (8-vector, numpy), time ``t``, input ``u`` and the running Φ.
 
-    ``x`` is advanced in place; ``Phi`` and ``A`` are only ever replaced by new arrays (the
-    observer's tick history keeps references to them).
+    ``x`` is advanced in place. Φ and A are held as :class:`Deferred` (``Phi_node``,
+    ``A_node``), only ever replaced by new ones (the observer's tick history keeps references to
+    them); :attr:`Phi` and :attr:`A` compute them if they are not yet.
 
     Parameters
     ----------
@@ -53,9 +95,52 @@ class Propagator:
         self.x = np.array(x0, dtype=float)
         self.t = float(t0)
         self.u = 0.0
+        self._pending: deque[Deferred] = deque()     # Φ's factors not yet computed, oldest first
         self.restart()
 
     # -- Φ ----------------------------------------------------------------------------------------
+
+    @property
+    def Phi(self) -> np.ndarray:
+        """Φ of the interval since the last restart, up to the last closed piece (reduced state)."""
+        return self.Phi_node.get()
+
+    @property
+    def A(self) -> np.ndarray:
+        """The Jacobian of the open piece."""
+        return self.A_node.get()
+
+    def _defer(self, fn, *args) -> Deferred:
+        node = Deferred(fn, *args)
+        self._pending.append(node)
+        return node
+
+    def drain(self) -> None:
+        """Compute the oldest deferred factor of Φ that is still pending (at most one)."""
+        pending = self._pending
+        while pending:
+            node = pending.popleft()
+            if node.value is None:
+                node.get()
+                return
+
+    def restore(self, Phi_node: Deferred, A_node: Deferred) -> None:
+        """Φ and A as a history tick kept them (a rewind); what was pending after it is dropped."""
+        self.Phi_node, self.A_node = Phi_node, A_node
+        self._pending.clear()
+        self._pending.extend(n for n in (Phi_node, A_node) if n.value is None)
+
+    def _defer_jacobian(self, x: np.ndarray, phase: Phase | None = None) -> Deferred:
+        return self._defer(self._jacobian_of, x.copy(), self.u, self.fast.friction, phase)
+
+    def _jacobian_of(self, x: np.ndarray, u: float, friction: float, phase: Phase | None) -> np.ndarray:
+        """:meth:`jacobian` with the input and the friction the propagation had when it got there."""
+        u_now, e_now = self.u, self.fast.friction
+        self.u, self.fast.friction = u, friction
+        try:
+            return self.jacobian(x, phase)
+        finally:
+            self.u, self.fast.friction = u_now, e_now
 
     def jacobian(self, x: np.ndarray, phase: Phase | None = None) -> np.ndarray:
         """A = ∂f/∂x of the reduced vector field at x (central differences, phase pinned)."""
@@ -84,14 +169,14 @@ class Propagator:
 
     def restart(self) -> None:
         """Φ = I from now (after a correction)."""
-        self.Phi = np.eye(self.idx.size + (1 if self.friction_state else 0))
-        self.A = self.jacobian(self.x)
+        self.Phi_node = Deferred.of(np.eye(self.idx.size + (1 if self.friction_state else 0)))
+        self.A_node = self._defer_jacobian(self.x)
         self.t_piece = self.t
         self.t_edge = self.t + self.partition
 
     def _close_piece(self, t: float) -> None:
         if t > self.t_piece:
-            self.Phi = expm(self.A * (t - self.t_piece)) @ self.Phi
+            self.Phi_node = self._defer(_expm_times, self.A_node, t - self.t_piece, self.Phi_node)
         self.t_piece = t
 
     # -- propagation ------------------------------------------------------------------------------
@@ -118,28 +203,38 @@ class Propagator:
             self.t = t_stop
             if self.t >= self.t_edge - 1e-12:
                 self._close_piece(self.t)
-                self.A = self.jacobian(self.x)
+                self.A_node = self._defer_jacobian(self.x)
                 self.t_edge = self.t + self.partition
         return out
 
     def _switch(self, ev) -> None:
-        """Close the piece at the switch, apply its saltation matrix, linearise anew."""
+        """Close the piece at the switch, take its saltation matrix, linearise anew."""
         spool = self.model.spool
         before, after = ev.data["before"], ev.data["after"]
         boundary = spool.theta_b if Phase.RIGHT in (before, after) else spool.theta_left
         direction = 1.0 if int(after) > int(before) else -1.0
-        # the state just before the reset: the reset is undone by resetting back across
-        x_plus = list(ev.x)
-        x_back = list(x_plus)
-        x_back[0] = boundary + direction * 1e-12
-        x_minus = self.model.switch_velocity(ev.t, x_back, boundary - direction * 1e-12)
         self.model.u_y = self.u
         self._close_piece(ev.t)
-        S = saltation(self.model, ev.t, x_minus, boundary, direction, before, after)
+        self.Phi_node = self._defer(self._saltation_times, ev.t, list(ev.x), boundary, direction, before,
+                                    after, self.u, self.Phi_node)
+        self.A_node = self._defer_jacobian(np.array(ev.x))
+
+    def _saltation_times(self, t: float, x_plus: list, boundary: float, direction: float, before: Phase,
+                         after: Phase, u: float, Phi: np.ndarray) -> np.ndarray:
+        """S Φ for the switch at (t, x⁺) crossed with the input u held."""
+        model = self.model
+        u_now, model.u_y = model.u_y, u
+        try:
+            # the state just before the reset: the reset is undone by resetting back across
+            x_back = list(x_plus)
+            x_back[0] = boundary + direction * 1e-12
+            x_minus = model.switch_velocity(t, x_back, boundary - direction * 1e-12)
+            S = saltation(model, t, x_minus, boundary, direction, before, after)
+        finally:
+            model.u_y = u_now
         if self.friction_state:          # the reset does not depend on e: S_aug = diag(S, 1)
             S = np.block([[S, np.zeros((S.shape[0], 1))], [np.zeros((1, S.shape[0])), np.ones((1, 1))]])
-        self.Phi = S @ self.Phi
-        self.A = self.jacobian(np.array(x_plus))
+        return S @ Phi
 
     def tension(self) -> float:
         """Predicted string tension at the current state [N]."""

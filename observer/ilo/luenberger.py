@@ -17,7 +17,8 @@ on the way (Eq. 21: ``observer.partitions`` pieces of length Δt_{k-1}/n, each
 :math:`e^{A(x_i)\Delta}`, with a saltation matrix at every phase switch; see
 :mod:`yoyo.observer.analytic.linearize`). At an event (Eq. 10) the gain :math:`L_{k+1}` places the
 eigenvalues of :math:`\Phi_k - L_{k+1} C \Phi_k` at ``observer.poles`` (by duality, pole
-placement of :math:`(\Phi_k^T, (C\Phi_k)^T)` with :func:`scipy.signal.place_poles`), and
+placement of :math:`(\Phi_k^T, (C\Phi_k)^T)` with :func:`scipy.signal.place_poles`, or its steps
+for one output in :mod:`yoyo.observer.ilo.placement`), and
 :math:`\hat x^+ = \hat x^- + L_{k+1}(y - C\hat x^-)`.
 
 What the paper leaves open, decided here:
@@ -54,13 +55,13 @@ from collections import deque
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.signal import place_poles
 
 from yoyo.config import Config
 from yoyo.observer.analytic.dynamics import STATE_NAMES, Phase, YoyoModel
 from yoyo.observer.analytic.linearize import state_indices
-from yoyo.observer.analytic.propagator import Propagator
+from yoyo.observer.analytic.propagator import Deferred, Propagator
 from yoyo.observer.ilo.gaps import GapTracker, peak_speed
+from yoyo.observer.ilo.placement import place
 
 __all__ = ["ImpulsiveLuenbergerObserver", "ObserverUpdate", "observer_gain", "THETA", "Y_T",
            "THETA_DOT"]
@@ -85,8 +86,7 @@ def observer_gain(Phi: np.ndarray, C: np.ndarray, poles) -> np.ndarray:
     -------
     L : (n, p) array
     """
-    res = place_poles(Phi.T, (C @ Phi).T, np.asarray(poles, dtype=float))
-    return res.gain_matrix.T
+    return place(Phi.T, (C @ Phi).T, np.asarray(poles, dtype=float)).T
 
 
 @dataclass
@@ -127,8 +127,8 @@ class _Tick:
     t: float
     x: np.ndarray
     u: float
-    Phi: np.ndarray
-    A: np.ndarray
+    Phi: Deferred
+    A: Deferred
     t_piece: float
     t_edge: float
     seg: int            # the accepted corrections before this tick: the flow is continuous within one
@@ -223,13 +223,15 @@ class ImpulsiveLuenbergerObserver:
         """Record the current tick and hold input u from now on."""
         p = self.prop
         # Φ and A are replaced, never modified in place, by the propagator: references suffice
-        self.history.append(_Tick(p.t, p.x.copy(), u, p.Phi, p.A, p.t_piece, p.t_edge, self._seg))
+        self.history.append(_Tick(p.t, p.x.copy(), u, p.Phi_node, p.A_node, p.t_piece, p.t_edge, self._seg))
         p.u = u
 
     def step(self, t_next: float, u: float) -> None:
-        """Advance the virtual yo-yo to ``t_next`` with the pull ``u`` [N] held."""
+        """Advance the virtual yo-yo to ``t_next`` with the pull ``u`` [N] held; compute one of
+        Φ's deferred factors (:meth:`Propagator.drain`)."""
         self._apply(u)
         self.prop.advance(t_next)
+        self.prop.drain()
 
     def reinitialise(self, x) -> None:
         """Set the virtual state (e.g. the initial guess) and restart Φ."""
@@ -248,7 +250,7 @@ class ImpulsiveLuenbergerObserver:
         tick = h.pop()
         p = self.prop
         p.t, p.x[:], p.u = tick.t, tick.x, tick.u
-        p.Phi, p.A = tick.Phi, tick.A
+        p.restore(tick.Phi, tick.A)
         p.t_piece, p.t_edge = tick.t_piece, tick.t_edge
         if t_event > p.t:
             p.advance(t_event)

@@ -26,3 +26,51 @@ def test_phi_and_state_match_the_python_transition_matrix():
     assert switches == 2
     assert np.allclose(reduce(m, prop.x), reduce(m, x_ref), rtol=0, atol=1e-9)
     assert np.abs(prop.Phi - Phi_ref).max() < 1e-5 * np.abs(Phi_ref).max()
+
+
+class _OnTheSpot(Propagator):
+    """Every factor of Φ computed the moment the propagation reaches it (the code before the
+    deferral did this)."""
+
+    def _defer(self, fn, *args):
+        node = super()._defer(fn, *args)
+        node.get()
+        return node
+
+
+def _run(prop, t0, ticks, drain, u=0.05):
+    t = t0
+    prop.u = u
+    for _ in range(ticks):
+        t = round(t + 1e-3, 12)
+        prop.advance(t)
+        if drain:
+            prop.drain()
+    return t
+
+
+def test_deferred_phi_is_bit_identical_to_phi_computed_on_the_spot():
+    """Φ's factors computed one per tick (the observer's drain), all at the end, or each when
+    reached give the same bits, over 1 s with two phase switches and a held pull; and a rewind
+    (restore) to a mid-interval tick followed by the same ticks again gives them too."""
+    cfg = load_config(overrides=["model.theta_s=held", "hand.mode=force"])
+    m = YoyoModel(cfg.model_params, cfg.model, cfg.hand)
+    x0 = flow_map(m, m.initial_state(), 0.0, 0.3, dt=5e-4)
+    runs = {}
+    for name, cls, drain in (("spot", _OnTheSpot, False), ("drained", Propagator, True),
+                             ("at the end", Propagator, False)):
+        prop = cls(m, partition=0.025, x0=x0, t0=0.3)
+        _run(prop, 0.3, 1000, drain)
+        runs[name] = (prop.Phi.copy(), prop.x.copy())
+    assert all(np.array_equal(Phi, runs["spot"][0]) and np.array_equal(x, runs["spot"][1])
+               for Phi, x in runs.values())
+
+    prop = Propagator(m, partition=0.025, x0=x0, t0=0.3)
+    t_mid = _run(prop, 0.3, 430, drain=True)
+    saved = (prop.t, prop.x.copy(), prop.u, prop.Phi_node, prop.A_node, prop.t_piece, prop.t_edge)
+    _run(prop, t_mid, 200, drain=False)                  # ticks that the rewind throws away
+    prop.t, prop.x[:], prop.u = saved[0], saved[1], saved[2]
+    prop.restore(saved[3], saved[4])
+    prop.t_piece, prop.t_edge = saved[5], saved[6]
+    _run(prop, t_mid, 570, drain=True)
+    assert np.array_equal(prop.Phi, runs["spot"][0]) and np.array_equal(prop.x, runs["spot"][1])
