@@ -207,7 +207,12 @@ class FastModel:
         if not (type(x) is np.ndarray and x.dtype == _F64 and x.shape == (8,)):
             raise TypeError("x: expected a float64 numpy array of shape (8,) (use propagate() "
                             "for other sequences)")
-        t, t1, dt, u_y = float(t0), float(t1), float(dt or self.dt), float(u_y)
+        return self.advance_unchecked(x, float(t0), float(t1), float(u_y), float(dt or self.dt))
+
+    def advance_unchecked(self, x: np.ndarray, t: float, t1: float, u_y: float, dt: float
+                          ) -> tuple[Event, ...]:
+        """:meth:`advance` for a caller that owns ``x`` and passes Python floats (the observer's
+        propagator, once per tick): no checks of the arguments."""
         events: tuple[Event, ...] = ()
         while True:
             t, nev, status = kn.run_tick(self.P, x, t, t1, dt, u_y, self._ev, self._rs)

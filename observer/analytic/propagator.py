@@ -28,6 +28,7 @@ from collections import deque
 import numpy as np
 from scipy.linalg import expm
 
+from yoyo.observer.analytic import compiled_kernels as kn
 from yoyo.observer.analytic.compiled import FastModel
 from yoyo.observer.analytic.dynamics import Phase, YoyoModel
 from yoyo.observer.analytic.linearize import saltation, state_indices
@@ -184,9 +185,10 @@ class Propagator:
     def advance(self, t_next: float) -> list:
         """Propagate to ``t_next`` with ``u`` held; returns the FastModel events on the way."""
         out = []
+        advance, x, dt = self.fast.advance_unchecked, self.x, self.fast.dt
         while self.t < t_next - 1e-12:
             t_stop = min(t_next, self.t_edge)
-            events = self.fast.advance(self.x, self.t, t_stop, self.u)
+            events = advance(x, self.t, t_stop, self.u, dt)
             for ev in events:
                 if ev.kind == "switch":
                     self._switch(ev)
@@ -238,4 +240,5 @@ class Propagator:
 
     def tension(self) -> float:
         """Predicted string tension at the current state [N]."""
-        return self.fast.tension(self.x, self.u)
+        # FastModel.tension without its checks of x (the propagator owns it)
+        return float(kn.accel(self.fast.P, self.x, -1, self.u, self.fast._k))
