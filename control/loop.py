@@ -18,6 +18,7 @@ or ``analytic`` (:class:`~yoyo.twin.analytic_plant.AnalyticPlant`, which never i
 
 from __future__ import annotations
 
+import gc
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -148,11 +149,17 @@ class ClosedLoop:
 
         ``hooks`` are added for this run after the loop's own; ``stop_rules`` adds
         :class:`~yoyo.control.hooks.StopRules` last. BLAS runs single-threaded meanwhile (the
-        loop's linear algebra is 4x4; waking a multithreaded BLAS per call costs more).
+        loop's linear algebra is 4x4; waking a multithreaded BLAS per call costs more), and the
+        objects that exist before the run are frozen out of the garbage collector
+        (:func:`gc.freeze`).
         """
         own = list(self.hooks)
         self.hooks = own + list(hooks) + ([StopRules(self.cfg)] if stop_rules else [])
         status, reason = "ok", ""
+        # what exists now (the modules, the plant, the robot) is left out of the garbage
+        # collector's oldest generation while the loop runs: a full collection of it took 70 ms,
+        # one tick in ~60 s that cost 70 control periods (docs/speed.md)
+        gc.freeze()
         try:
             with threadpool_limits(limits=1, user_api="blas"):
                 for h in self.hooks:
@@ -164,6 +171,7 @@ class ClosedLoop:
         except PlantError as exc:
             status, reason = "plant-error", str(exc)
         finally:
+            gc.unfreeze()
             run_hooks, self.hooks = self.hooks, own
             self.robot.close()
         result = RunResult(plant=self.plant.name, duration=duration, status=status, reason=reason,
