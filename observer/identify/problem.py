@@ -22,6 +22,7 @@ each channel's noise level :math:`\sigma_c` (:func:`whitened_residuals`).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -197,10 +198,23 @@ def simulate_release(problem: Problem, values: dict, duration: float | None = No
     (YoyoModel, Trajectory)
         Trajectory times are relative to the release [s].
     """
+    global _last_release
     t0 = values.get("t0", problem.t0)
+    # the trajectory depends on the physical parameters and t0 only: a fit's Jacobian column
+    # of the string mode (f_s, ζ_s) asks again for the trajectory it has just had
+    key = (tuple((k, values[k]) for k in PHYSICAL if k in values), t0, duration)
+    last = _last_release
+    if last is not None and last[0] is problem and last[1] == key:
+        return last[2]
     ym = analytic_model(problem, values)
     dur = (problem.t_end - t0 if duration is None else duration) + 2.0 * problem.model.dt
-    return ym, simulate_fast(ym, max(dur, 2.0 * problem.model.dt), dt=problem.model.dt)
+    out = ym, simulate_fast(ym, max(dur, 2.0 * problem.model.dt), dt=problem.model.dt)
+    _last_release = (problem, key, out)
+    return out
+
+
+#: (problem, key, result) of the last :func:`simulate_release` (its callers do not modify it)
+_last_release: tuple | None = None
 
 
 def predict(problem: Problem, values: dict) -> list[np.ndarray]:
@@ -286,10 +300,25 @@ def string_filter(tension: np.ndarray, dt: float, f_s: float, zeta_s: float) -> 
     zeta_s : float
         Its damping ratio [-].
     """
+    b, a, zi = _string_design(float(f_s), float(zeta_s), float(dt))
+    out, _ = signal.lfilter(b, a, tension, zi=zi * tension[0])
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _string_design(f_s: float, zeta_s: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The string mode's digital filter (b, a) and its unit step state ``lfilter_zi(b, a)``.
+
+    Kept for the last few (f_s, ζ_s, dt): a fit's Jacobian varies one parameter at a time, so
+    most residual calls ask for a design already made, and scipy's ``bilinear`` costs ~2 ms a
+    call, a third of the drop calibration's time (issue 20). The same arrays as computing them
+    again (read-only)."""
     w = 2.0 * math.pi * f_s
     b, a = signal.bilinear([w * w], [1.0, 2.0 * zeta_s * w, w * w], fs=1.0 / dt)
-    out, _ = signal.lfilter(b, a, tension, zi=signal.lfilter_zi(b, a) * tension[0])
-    return out
+    zi = signal.lfilter_zi(b, a)
+    for arr in (b, a, zi):
+        arr.setflags(write=False)
+    return b, a, zi
 
 
 # ----------------------------------------------------------------------------------------------
