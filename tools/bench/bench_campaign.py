@@ -24,9 +24,11 @@ from yoyo.config import Config
 
 __all__ = ["bench_campaign"]
 
-#: Simulated time per scenario [s] and scenarios per campaign.
+#: Simulated time per scenario [s] and scenarios per campaign: 16 x 30 s, so that the pool's
+#: start (workers, imports, numba cache loads) is under 5 % of the 2-worker campaign (issue 20;
+#: with 8 it was 5-8 %); ``campaign_pool_overhead`` reports its share.
 DURATION = 30.0
-N_SCENARIOS = 8
+N_SCENARIOS = 16
 #: Simulated time of the bare mj_step loop [s].
 BARE_DURATION = 5.0
 
@@ -58,6 +60,17 @@ def _first_failure(directory: Path) -> str:
     return rows[0]["reason"] if rows else ""
 
 
+def _pool_overhead(directory: Path, wall: float, workers: int) -> float:
+    """The share of a campaign's worker time not spent in its scenarios (the pool's start, the
+    rows' commits, idle workers at the end): 1 - sum of the scenarios' wall times / (workers x
+    the campaign's wall time)."""
+    from yoyo.tools.campaign.store import Store
+
+    with Store.open(directory) as store:
+        busy = sum(r["wall_time"] or 0.0 for r in store.rows())
+    return 1.0 - busy / (workers * wall)
+
+
 def bench_campaign(cfg: Config, repeat: int = 3) -> dict:
     """The ``campaign_parallel_efficiency`` ratio (best of ``min(repeat, 2)`` interleaved passes)."""
     import os
@@ -73,7 +86,7 @@ def bench_campaign(cfg: Config, repeat: int = 3) -> dict:
     t_fork = start_forkserver()
     rtf = bare_real_time_factor(cfg)
     best = {1: float("inf"), 2: float("inf")}
-    per_core = {}
+    per_core, overhead = {}, {}
     with tempfile.TemporaryDirectory(prefix="yoyo-bench-campaign-") as tmp:
         for r in range(max(1, min(repeat, 2))):
             for workers in (1, 2):
@@ -86,6 +99,7 @@ def bench_campaign(cfg: Config, repeat: int = 3) -> dict:
                 if res["wall_s"] < best[workers]:
                     best[workers] = res["wall_s"]
                     per_core[workers] = res["sim_s_per_wall_s_per_core"]
+                    overhead[workers] = _pool_overhead(Path(tmp) / f"w{workers}-{r}", res["wall_s"], workers)
     eff = best[1] / (2.0 * best[2])
     rtf = max(rtf, bare_real_time_factor(cfg))
     return {"ratios": {"campaign_parallel_efficiency": eff,
@@ -97,6 +111,8 @@ def bench_campaign(cfg: Config, repeat: int = 3) -> dict:
                 "sim_s_per_wall_s_per_core_1_worker": per_core[1],
                 "sim_s_per_wall_s_per_core_2_workers": per_core[2],
                 "bare_mj_step_real_time_factor": rtf,
+                "campaign_pool_overhead_1_worker": overhead[1],
+                "campaign_pool_overhead_2_workers": overhead[2],
                 "load_average_1min_before_after": [load_before, os.getloadavg()[0]],
                 "note": "a load average above ~0.5 on 2 cores means other processes took CPU "
                         "from the 2-worker run: the ratio is then a lower bound"}}}
