@@ -54,10 +54,20 @@ class Deferred:
         return out
 
     def get(self) -> np.ndarray:
-        if self.value is None:
-            args = [a.get() if type(a) is Deferred else a for a in self.args]
-            self.value = self.fn(*args)
-            self.fn = self.args = None
+        # iteratively, oldest first: a long gap without a correction chains hundreds of pieces
+        stack = [self]
+        while stack:
+            node = stack[-1]
+            if node.value is not None:
+                stack.pop()
+                continue
+            waiting = [a for a in node.args if type(a) is Deferred and a.value is None]
+            if waiting:
+                stack.extend(waiting)
+                continue
+            stack.pop()
+            node.value = node.fn(*[a.value if type(a) is Deferred else a for a in node.args])
+            node.fn = node.args = None
         return self.value
 
 

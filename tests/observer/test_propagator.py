@@ -74,3 +74,17 @@ def test_deferred_phi_is_bit_identical_to_phi_computed_on_the_spot():
     prop.t_piece, prop.t_edge = saved[5], saved[6]
     _run(prop, t_mid, 570, drain=True)
     assert np.array_equal(prop.Phi, runs["spot"][0]) and np.array_equal(prop.x, runs["spot"][1])
+
+
+def test_a_long_chain_of_deferred_factors_is_computed_without_recursion():
+    """20 s without a correction and without draining (5 ms pieces: ~4000 deferred factors, more
+    than Python's recursion limit allows as nested calls): Φ is computed, and equals the one
+    drained tick by tick."""
+    cfg = load_config(overrides=["model.theta_s=held", "hand.mode=force"])
+    m = YoyoModel(cfg.model_params, cfg.model, cfg.hand)
+    x0 = flow_map(m, m.initial_state(), 0.0, 0.3, dt=5e-4)
+    lazy, drained = (Propagator(m, partition=0.005, x0=x0, t0=0.3) for _ in range(2))
+    _run(lazy, 0.3, 20000, drain=False)
+    _run(drained, 0.3, 20000, drain=True)
+    assert len(lazy._pending) > 2000
+    assert np.array_equal(lazy.Phi, drained.Phi)
