@@ -414,6 +414,30 @@ def test_report_files_exist_and_read_back(campaign, capsys):
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
 
 
+def test_report_only_one_value_of_a_grid_factor(campaign, capsys):
+    """``--only detector.threshold=0.1``: the half whose threshold detects the bottoms (all ok;
+    the full campaign is 50%), without that factor among the rows ranked; a key that is not a
+    grid factor, or a value it does not have, is one line naming what is allowed, and no
+    report directory is made."""
+    out, js = campaign["tmp"] / "report-half", campaign["tmp"] / "report-half.json"
+    assert main(["campaign", "report", str(campaign["out"]), "--out", str(out), "--json", str(js),
+                 "--only", "detector.threshold=0.1"]) == 0
+    res = json.loads(js.read_text())
+    assert res["summary"]["total"] == 3 and res["summary"]["success_rate"] == 1.0
+    assert "detector.threshold" not in {s["factor"] for s in res["sensitivity"]}
+    assert "only detector.threshold = 0.1" in (out / "report.md").read_text()
+    capsys.readouterr()
+    for bad, says in (("sensor.noise=0.01", "not a grid factor of this campaign (its grid factors: "
+                                            "detector.threshold)"),
+                      ("detector.threshold=0.2", "not one of its values (0.1, 5.0)"),
+                      ("detector.threshold", "expected KEY=VALUE")):
+        gone = campaign["tmp"] / f"report-{bad}"
+        assert main(["campaign", "report", str(campaign["out"]), "--out", str(gone), "--only", bad]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and says in err[0]
+        assert not gone.exists()
+
+
 def test_a_scenario_that_raises_is_stored_failed_and_the_campaign_goes_on(tmp_path):
     spec = load_spec(_write(tmp_path, SPEC.replace("samples: 3", "samples: 1")))
     base = base_config(spec)

@@ -129,22 +129,29 @@ class _Factor:
         return idx, labels, centres
 
 
-def _load(store) -> dict:
-    meta = store.meta()
+def _load(store, only: dict[str, str] | None = None) -> dict:
+    from yoyo.tools.campaign.store import grid_subset, row_counts
+
+    meta = dict(store.meta(), only=only or {})
     rows = store.rows()
     base = meta["base"]
     overrides = {sid: json.loads(ov) for sid, ov in
                  store.conn.execute("SELECT id, overrides FROM scenarios")}
+    if only:
+        rows = grid_subset(meta, rows, overrides, only)
     factors = []
     for info in meta["factors"]:
         key = info["key"]
+        if key in meta["only"]:
+            continue
         parts = key.split(".")
         b = base.get(key)
         if b is None and parts[:2] == ["model", "params"]:
             b = base.get(f"yoyo.{parts[-1]}")
         values = [overrides[r["id"]][key] for r in rows]
         factors.append(_Factor(info, values, b))
-    return {"meta": meta, "rows": rows, "factors": factors, "overrides": overrides}
+    counts = row_counts(rows) if only else store.counts()
+    return {"meta": meta, "rows": rows, "factors": factors, "overrides": overrides, "counts": counts}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -324,18 +331,19 @@ def _value_text(v) -> str:
     return f"{v:.4g}" if isinstance(v, float) else json.dumps(v)
 
 
-def write_report(store, out: str | os.PathLike, worst: int = 10) -> dict:
-    """Write ``report.md`` and the PNG plots of the campaign in ``store`` into ``out``.
+def write_report(store, out: str | os.PathLike, worst: int = 10, only: dict[str, str] | None = None) -> dict:
+    """Write ``report.md`` and the PNG plots of the campaign in ``store`` into ``out``; with
+    ``only`` ({grid factor: value}), of the scenarios with those values alone.
 
     Returns the JSON result: ``report``, ``plots`` (file names), ``summary`` (counts, success
     rate and its 95 % interval, error percentiles), ``sensitivity`` (per factor: ``S_success``,
     ``S_error``, ``rho_success``, ``rho_error``; sorted by influence), ``worst`` (rows with the
     replay command).
     """
+    t = _load(store, only)                 # before the directory: a bad --only leaves nothing
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    t = _load(store)
-    o = _outcomes(t, store)
+    o = _outcomes(t)
     sens = _sensitivity(t["factors"], o)
     plots, heat_what = _write_plots(t, o, sens, out)
     worst_rows, failed = _worst(t, o, str(store.directory), worst)
@@ -347,7 +355,7 @@ def write_report(store, out: str | os.PathLike, worst: int = 10) -> dict:
             "sensitivity": sens, "worst": worst_rows, "failed": failed}
 
 
-def _outcomes(t: dict, store) -> dict:
+def _outcomes(t: dict) -> dict:
     """Per scenario: ``status``, ``finished`` (ok, lost or plant-error), ``success`` (ok),
     ``err``, ``bias`` (rms and mean relative θ̇ error, NaN when none) and ``has_err``; the run
     ``duration`` [s], the ``summary`` of the result and ``n`` (finished), ``n_bins``."""
@@ -360,7 +368,7 @@ def _outcomes(t: dict, store) -> dict:
                     for r in rows])
     bias = np.array([np.nan if r["theta_dot_error_bias"] is None else r["theta_dot_error_bias"]
                      for r in rows])
-    counts = store.counts()
+    counts = t["counts"]
     k = int(success[finished].sum())
     rate_ci = wilson(k, n) if n else (None, None)
     has_err = finished & np.isfinite(err)
@@ -472,7 +480,8 @@ def _losses_text(losses: dict) -> str:
 def _print_summary(meta: dict, summary: dict, sens: list[dict]) -> None:
     lo, hi = summary["success_rate_ci95"]
     rate = summary["success_rate"]
-    print(f"campaign {meta['name']}: {summary['finished']} finished of {summary['total']} "
+    only = "".join(f", only {k} = {v}" for k, v in meta["only"].items())
+    print(f"campaign {meta['name']}{only}: {summary['finished']} finished of {summary['total']} "
           f"(failed {summary['failed']}, pending {summary['pending']}); success "
           + (f"{rate:.1%} [{lo:.1%}, {hi:.1%}]" if rate is not None else "n/a"))
     if summary["error_rms_percentiles"]:
@@ -499,7 +508,8 @@ def _md_outcome(meta: dict, directory: str, summary: dict) -> list[str]:
     spec = meta["spec"]
     lo, hi = summary["success_rate_ci95"]
     rate = summary["success_rate"]
-    L = [f"# Campaign `{meta['name']}`", ""]
+    only = " and ".join(f"{k} = {v}" for k, v in meta["only"].items())
+    L = [f"# Campaign `{meta['name']}`" + (f", only {only}" if only else ""), ""]
     if meta.get("description"):
         L += [meta["description"], ""]
     L += [f"- directory: `{directory}`; spec: `{meta['source']}`; code version `{meta['code_version']}`",

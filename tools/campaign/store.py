@@ -27,7 +27,7 @@ from pathlib import Path
 
 from yoyo.tools.campaign.metrics import METRIC_COLUMNS
 
-__all__ = ["DB_NAME", "Store", "ROW_COLUMNS", "quote"]
+__all__ = ["DB_NAME", "Store", "ROW_COLUMNS", "quote", "grid_subset", "row_counts", "SelectionError"]
 
 DB_NAME = "campaign.sqlite"
 LOCK_NAME = "campaign.lock"
@@ -234,3 +234,43 @@ class Store:
         done = sum(by.values()) - failed
         return {"total": total, "done": done, "failed": failed,
                 "pending": total - done - failed, "by_status": by}
+
+
+class SelectionError(ValueError):
+    """A ``--only`` that names no grid factor of the campaign, or a value it does not have."""
+
+
+def grid_subset(meta: dict, rows: list[dict], overrides: dict, only: dict[str, str]) -> list[dict]:
+    """The rows whose scenario has ``only``'s value of each of its grid factors (``values`` in
+    the spec), e.g. {"observer.calibration": "none"}: one half of a campaign with a grid factor.
+
+    Raises
+    ------
+    SelectionError
+        One line naming the key or value that is not a grid factor's, and what is allowed.
+    """
+    grids = {f["key"]: f["args"] for f in meta["factors"] if f["kind"] == "values"}
+    keep = rows
+    for key, text in only.items():
+        if key not in grids:
+            allowed = ", ".join(grids) or "none in this campaign"
+            raise SelectionError(f"--only {key}: not a grid factor of this campaign (its grid factors: "
+                                 f"{allowed})")
+        labels = [v if isinstance(v, str) else json.dumps(v) for v in grids[key]]
+        if text not in labels:
+            raise SelectionError(f"--only {key}={text}: not one of its values ({', '.join(labels)})")
+        value = grids[key][labels.index(text)]
+        keep = [r for r in keep if overrides[r["id"]][key] == value]
+    return keep
+
+
+def row_counts(rows: list[dict]) -> dict:
+    """:meth:`Store.counts` over a list of rows (a :func:`grid_subset`)."""
+    by: dict[str, int] = {}
+    for r in rows:
+        if r["status"] is not None:
+            by[r["status"]] = by.get(r["status"], 0) + 1
+    failed = by.get("failed", 0)
+    done = sum(by.values()) - failed
+    return {"total": len(rows), "done": done, "failed": failed, "pending": len(rows) - done - failed,
+            "by_status": dict(sorted(by.items()))}

@@ -4,7 +4,8 @@
   the campaign (SPEC: a shipped name such as ``smoke``, ``mismatch``, or a path);
 - ``yoyo campaign status DIR``: total, done, failed, pending;
 - ``yoyo campaign export DIR --csv PATH``: one row per scenario, factor columns by dotted key;
-- ``yoyo campaign report DIR --out REPORT_DIR``: ``report.md`` and PNG plots;
+- ``yoyo campaign report DIR --out REPORT_DIR [--only KEY=VALUE]``: ``report.md`` and PNG plots
+  (of one value of a grid factor, with ``--only``);
 - ``yoyo campaign replay DIR SCENARIO_ID [--rrd PATH]``: re-run one scenario with a Rerun
   recording and check its metrics against the stored row.
 
@@ -75,6 +76,9 @@ def add_arguments(p) -> None:
     rep.add_argument("--out", required=True, metavar="REPORT_DIR", help="report directory (created)")
     rep.add_argument("--worst", type=_workers, default=10, metavar="N",
                      help="worst scenarios listed (default 10)")
+    rep.add_argument("--only", action="append", default=[], metavar="KEY=VALUE",
+                     help="only the scenarios with this value of a grid factor, e.g. "
+                          "observer.calibration=none (repeatable)")
     rp = sub.add_parser("replay", help="re-run one scenario with a Rerun recording")
     rp.add_argument("dir", metavar="DIR")
     rp.add_argument("scenario_id", metavar="SCENARIO_ID")
@@ -179,12 +183,22 @@ def _export(args) -> dict:
 
 def _report(args) -> dict:
     from yoyo.tools.campaign.report import write_report
+    from yoyo.tools.campaign.store import SelectionError
 
     out = Path(args.out)
     if str(out.parent) and not out.parent.is_dir():
         raise _usage(f"--out {out}: directory {out.parent} does not exist")
+    only = {}
+    for item in args.only:
+        key, sep, value = item.partition("=")
+        if not sep or not key or not value:
+            raise _usage(f"--only {item}: expected KEY=VALUE, e.g. observer.calibration=none")
+        only[key.strip()] = value.strip()
     with _open(args.dir) as store:
-        return write_report(store, out, worst=args.worst)
+        try:
+            return write_report(store, out, worst=args.worst, only=only)
+        except SelectionError as exc:
+            raise _usage(str(exc)) from None
 
 
 def _replay(args) -> dict:
