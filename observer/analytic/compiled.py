@@ -188,7 +188,12 @@ class FastModel:
 
     def tension(self, x, u_y: float = 0.0) -> float:
         """String tension [N] at state x (what the hand's force sensor sees)."""
-        return float(kn.accel(self.P, _state(x), -1, float(u_y), self._k))
+        return self.tension_unchecked(_state(x), float(u_y))
+
+    def tension_unchecked(self, x: np.ndarray, u_y: float) -> float:
+        """:meth:`tension` for a caller that owns ``x`` (a float64 array of 8) and passes a float
+        (the observer's propagator, once per tick)."""
+        return float(kn.accel(self.P, x, -1, u_y, self._k))
 
     def advance(self, x: np.ndarray, t0: float, t1: float, u_y: float = 0.0,
                 dt: float | None = None) -> tuple[Event, ...]:

@@ -28,7 +28,6 @@ from collections import deque
 import numpy as np
 from scipy.linalg import expm
 
-from yoyo.observer.analytic import compiled_kernels as kn
 from yoyo.observer.analytic.compiled import FastModel
 from yoyo.observer.analytic.dynamics import Phase, YoyoModel
 from yoyo.observer.analytic.linearize import saltation, state_indices
@@ -141,15 +140,15 @@ class Propagator:
         self._pending.clear()
         self._pending.extend(n for n in (Phi_node, A_node) if n.value is None)
 
-    def _defer_jacobian(self, x: np.ndarray, phase: Phase | None = None) -> Deferred:
-        return self._defer(self._jacobian_of, x.copy(), self.u, self.fast.friction, phase)
+    def _defer_jacobian(self, x: np.ndarray) -> Deferred:
+        return self._defer(self._jacobian_of, x.copy(), self.u, self.fast.friction)
 
-    def _jacobian_of(self, x: np.ndarray, u: float, friction: float, phase: Phase | None) -> np.ndarray:
+    def _jacobian_of(self, x: np.ndarray, u: float, friction: float) -> np.ndarray:
         """:meth:`jacobian` with the input and the friction the propagation had when it got there."""
         u_now, e_now = self.u, self.fast.friction
         self.u, self.fast.friction = u, friction
         try:
-            return self.jacobian(x, phase)
+            return self.jacobian(x)
         finally:
             self.u, self.fast.friction = u_now, e_now
 
@@ -225,6 +224,8 @@ class Propagator:
         before, after = ev.data["before"], ev.data["after"]
         boundary = spool.theta_b if Phase.RIGHT in (before, after) else spool.theta_left
         direction = 1.0 if int(after) > int(before) else -1.0
+        # the Python model holds the input of the last switch, as it did when S was made here
+        # (the deferred S sets and restores its own); other users of the model see the same
         self.model.u_y = self.u
         self._close_piece(ev.t)
         self.Phi_node = self._defer(self._saltation_times, ev.t, list(ev.x), boundary, direction, before,
@@ -250,5 +251,4 @@ class Propagator:
 
     def tension(self) -> float:
         """Predicted string tension at the current state [N]."""
-        # FastModel.tension without its checks of x (the propagator owns it)
-        return float(kn.accel(self.fast.P, self.x, -1, self.u, self.fast._k))
+        return self.fast.tension_unchecked(self.x, self.u)

@@ -230,10 +230,7 @@ class Store:
         total = self.conn.execute("SELECT COUNT(*) FROM scenarios").fetchone()[0]
         by = dict(self.conn.execute("SELECT status, COUNT(*) FROM results GROUP BY status "
                                     "ORDER BY status").fetchall())
-        failed = by.get("failed", 0)
-        done = sum(by.values()) - failed
-        return {"total": total, "done": done, "failed": failed,
-                "pending": total - done - failed, "by_status": by}
+        return _counts(total, by)
 
 
 class SelectionError(ValueError):
@@ -270,7 +267,12 @@ def row_counts(rows: list[dict]) -> dict:
     for r in rows:
         if r["status"] is not None:
             by[r["status"]] = by.get(r["status"], 0) + 1
-    failed = by.get("failed", 0)
-    done = sum(by.values()) - failed
-    return {"total": len(rows), "done": done, "failed": failed, "pending": len(rows) - done - failed,
-            "by_status": dict(sorted(by.items()))}
+    return _counts(len(rows), dict(sorted(by.items())))
+
+
+def _counts(total: int, by_status: dict[str, int]) -> dict:
+    """The counts of :meth:`Store.counts` from the scenarios' number and the results by status."""
+    failed = by_status.get("failed", 0)
+    done = sum(by_status.values()) - failed
+    return {"total": total, "done": done, "failed": failed, "pending": total - done - failed,
+            "by_status": by_status}
