@@ -34,6 +34,33 @@ def test_equivalent_planar_matches_analytic_free():
     _compare(["plant.swing=planar"], ["model.theta_s=free"], 3e-3, 0.03)
 
 
+#: a heavy yo-yo with a light disc and a wide axle (η = J / (m r²) = 3.7 against TABLE II's 11.5;
+#: one of the `new-yoyo` campaign's refused drops)
+HEAVY_LIGHT_DISC = ["yoyo.m=0.0731", "yoyo.r=0.0123", "yoyo.J=4.06e-5", "yoyo.l=0.128", "yoyo.e=5.7e-4"]
+
+
+def test_string_swing_loss_separates_held_model_on_heavy_yoyo():
+    # The analytic model the observer and the drop fit use holds the string angle (Eq. 22). On a
+    # low-η yo-yo the swing at each bottom (the centre swinging under the string end drags the
+    # string angle against its friction c) takes a large share of the energy: the plant with the
+    # swing held equals the held model, the plant with the swing free equals the paper's model
+    # with θ_s free (Radau), both to the acceptance tolerances of issue 3 (1 ms, 3 ms; measured
+    # 0.1 ms and 1.9 ms), while the held model misses the swing's loss by more than a tenth of a
+    # half cycle by the 3rd bottom (measured 183 ms of ~550 ms): docs/limits.md.
+    def bottoms(sets, model=False):
+        cfg = load_config(None, HEAVY_LIGHT_DISC + sets)
+        out = analytic_trajectory(cfg, 3.0)[1].bottoms if model else simulate_plant(cfg, 3.0)["bottoms"]
+        return np.array([b["t"] for b in out])[:4]
+    plant_held, plant_swing = bottoms(AE + ["plant.swing=held"]), bottoms(AE + ["plant.swing=planar"])
+    model_held = bottoms(["model.theta_s=held"], model=True)
+    model_free = bottoms(["model.theta_s=free"], model=True)
+    assert len(plant_held) == len(model_held) == len(plant_swing) == len(model_free) == 4
+    assert np.max(np.abs(plant_held - model_held)) < 1e-3
+    assert np.max(np.abs(plant_swing - model_free)) < 3e-3
+    half_cycle = plant_swing[2] - plant_swing[1]
+    assert model_held[2] - plant_swing[2] > 0.1 * half_cycle
+
+
 def test_static_tension_closed_form():
     # released from rest: T = m g J / (J + m R^2) (rolling without slip on radius R = r_s)
     cfg = load_config(None, AE + ["plant.swing=held", "yoyo.e=0"])
