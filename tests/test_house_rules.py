@@ -41,8 +41,11 @@ LAYERS = ("config", "observer", "twin", "control", "tools")
 MAX_FUNCTION = 60
 #: the longest product module [lines]
 MAX_MODULE = 600
-#: modules allowed over MAX_MODULE lines (the one registry of every config key)
-LONG_MODULES = frozenset({"yoyo/config.py"})
+#: modules allowed over MAX_MODULE lines: the one registry of every config key, and the numba
+#: kernels, one file on purpose (numba's cache is invalidated only by a change of the file a
+#: kernel is defined in, and a kernel carries compiled copies of those it calls: split, an edit
+#: could run stale code; its module doc)
+LONG_MODULES = frozenset({"yoyo/config.py", "observer/analytic/compiled_kernels.py"})
 #: the decorators that make a numba kernel
 NUMBA_DECORATORS = frozenset({"njit", "jit"})
 ONE_PIECE = re.compile(r"one piece", re.IGNORECASE)

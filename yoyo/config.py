@@ -217,7 +217,11 @@ class ModelConfig:
 
     variant: str = _check(_choice("thick", "past"), "thick",
                           "thick: R(theta), L(theta) follow the winding; past: R = r, L = r theta")
-    theta_s: str = _check(_choice("free", "held"), "free", "string angle free, or held at 0")
+    theta_s: str = _check(_choice("free", "held", "transition"), "free",
+                          "string angle: free (the paper's model; needs Radau), held at 0 (Eq. 22: what "
+                          "the observer and the drop fit use, unless transition), or transition: free "
+                          "in the transition at the bottom only, back to 0 at its exit with the kinetic "
+                          "energy kept (the string swing's loss; docs/identify.md)")
     coupling: str = _check(_choice("exact", "paper"), "exact",
                            "exact: spin energy J(th_dot - th_s_dot)^2/2; paper: diagonal M (Eq. 2)")
     left_length: str = _check(_choice("mirror", "paper"), "mirror",

@@ -76,6 +76,7 @@ def _pack(model: YoyoModel) -> np.ndarray:
     P[kn.P_FF], P[kn.P_KP], P[kn.P_KD], P[kn.P_Y0] = model.feedforward, h.kp, h.kd, h.y0
     P[kn.P_SMOOTH] = 1.0 if model.smooth_switch else 0.0
     P[kn.P_KC] = p.J if model.exact else 0.0
+    P[kn.P_SWING] = 1.0 if model.swing_at_bottom else 0.0
     return P
 
 

@@ -23,7 +23,8 @@ from numba import njit
 
 __all__ = ["P_M", "P_MT", "P_J", "P_JS", "P_E", "P_C", "P_G", "P_R", "P_RS", "P_L", "P_KW", "P_TB",
            "P_TL", "P_TEND", "P_TBOT", "P_LEFT_PAPER", "P_FORCE", "P_FF", "P_KP", "P_KD", "P_Y0",
-           "P_SMOOTH", "P_KC", "P_SIZE", "EV_SWITCH", "EV_BOTTOM", "EV_APEX", "EV_STOP", "EV_WIDTH",
+           "P_SMOOTH", "P_KC", "P_SWING", "P_SIZE", "EV_SWITCH", "EV_BOTTOM", "EV_APEX", "EV_STOP",
+           "EV_WIDTH",
            "SAMPLE_WIDTH", "ST_OK", "ST_REWOUND_RIGHT", "ST_REWOUND_LEFT", "ST_DEAD", "ST_FULL",
            "phase_index", "accel", "run_tick", "run_zoh", "run_simulate"]
 
@@ -31,7 +32,8 @@ __all__ = ["P_M", "P_MT", "P_J", "P_JS", "P_E", "P_C", "P_G", "P_R", "P_RS", "P_
 P_M, P_MT, P_J, P_JS, P_E, P_C, P_G = 0, 1, 2, 3, 4, 5, 6
 P_R, P_RS, P_L, P_KW, P_TB, P_TL, P_TEND, P_TBOT = 7, 8, 9, 10, 11, 12, 13, 14
 P_LEFT_PAPER, P_FORCE, P_FF, P_KP, P_KD, P_Y0, P_SMOOTH, P_KC = 15, 16, 17, 18, 19, 20, 21, 22
-P_SIZE = 23
+P_SWING = 23                # 1: theta_s free in the transition (model.theta_s = transition)
+P_SIZE = 24
 
 # -- event rows: [kind, t, a1, a2, x0..x7] -------------------------------------------------------
 EV_SWITCH, EV_BOTTOM, EV_APEX, EV_STOP = 0, 1, 2, 3
@@ -137,6 +139,41 @@ def _mass(P, x, phase, Mout):
 
 
 @_jit_inline
+def _solve3(a, b, c, d, e, f, r0, r1, r2):
+    """dynamics.solve3: the symmetric system [[a, b, c], [b, d, e], [c, e, f]] x = r (Cramer)."""
+    m0, m1, m2 = d * f - e * e, b * f - c * e, b * e - c * d
+    det = a * m0 - b * m1 + c * m2
+    return ((r0 * m0 - b * (r1 * f - e * r2) + c * (r1 * e - d * r2)) / det,
+            (a * (r1 * f - e * r2) - r0 * m1 + c * (b * r2 - c * r1)) / det,
+            (a * (d * r2 - e * r1) - b * (b * r2 - c * r1) + r0 * m2) / det)
+
+
+@_jit
+def _f_swing(P, x, ax, ay, sx, sy, bx, by, gx, gy, M00, f0, u_y):
+    """:func:`_f` in the transition with ``model.theta_s = transition``: θ_s free too
+    (YoyoModel.free_in)."""
+    m, g, kc = P[P_M], P[P_G], P[P_KC]
+    ths, yt, thsd, ytd = x[1], x[3], x[5], x[7]
+    M01 = -kc + m * (ax * sx + ay * sy)
+    M11 = kc + P[P_JS] + m * (sx * sx + sy * sy)
+    f1 = -P[P_C] * thsd + sx * gx + sy * gy
+    a3 = 0.0
+    if P[P_FORCE] != 0.0:
+        M03, M13, M33 = m * ay, m * sy, m + P[P_MT]
+        Fy = P[P_FF] + P[P_KP] * (P[P_Y0] - yt) - P[P_KD] * ytd + u_y
+        f3 = Fy - P[P_MT] * g + gy
+        a0, a1, a3 = _solve3(M00, M01, M03, M11, M13, M33, f0, f1, f3)
+    else:
+        det = M00 * M11 - M01 * M01
+        a0 = (M11 * f0 - M01 * f1) / det
+        a1 = (M00 * f1 - M01 * f0) / det
+    px = ax * a0 + sx * a1 + bx
+    py = ay * a0 + sy * a1 + a3 + by
+    ten = m * (py + g) * math.cos(ths) - m * px * math.sin(ths)
+    return (x[4], x[5], x[6], x[7], a0, a1, 0.0, a3), ten
+
+
+@_jit_inline
 def _f(P, x, phase, u_y):
     """YoyoModel.accelerations with θ (and, force hand, y_t) free: (dx/dt as an 8-tuple, tension).
 
@@ -151,6 +188,8 @@ def _f(P, x, phase, u_y):
     gx, gy = -m * bx, -m * (g + by)
     M00 = P[P_J] + m * (ax * ax + ay * ay)
     f0 = -R * P[P_E] * thd + ax * gx + ay * gy
+    if P[P_SWING] != 0.0 and phase == 1:
+        return _f_swing(P, x, ax, ay, sx, sy, bx, by, gx, gy, M00, f0, u_y)
     a3 = 0.0
     if P[P_FORCE] != 0.0:
         M03 = m * ay
@@ -267,7 +306,40 @@ def _energy_root(v0, w, qc, theta_dot):
 
 
 @_jit
+def _kinetic_split(P, x):
+    """YoyoModel.kinetic_split: (a, b, c), the kinetic energy a θ̇² + b θ̇ + c."""
+    M = np.empty((4, 4))
+    _mass(P, x, phase_index(P, x[0]), M)
+    b = c = 0.0
+    for i in range(1, 4):
+        b += M[0, i] * x[4 + i]
+        for j in range(1, 4):
+            c += x[4 + i] * M[i, j] * x[4 + j]
+    return 0.5 * M[0, 0], b, 0.5 * c
+
+
+@_jit
 def _switch_velocity(P, xb, theta_new, out):
+    """YoyoModel.switch_velocity, with its exit from the transition when ``model.theta_s =
+    transition`` (YoyoModel._leave_transition): the string angle back to 0, the held switch, θ̇
+    set to the kinetic energy before."""
+    if P[P_SWING] != 0.0 and phase_index(P, xb[0]) == 1:
+        a, b, c = _kinetic_split(P, xb)
+        kinetic = (a * xb[4] + b) * xb[4] + c
+        x = xb.copy()
+        x[1] = x[5] = 0.0
+        _switch_velocity_held(P, x, theta_new, out)
+        a, b, c = _kinetic_split(P, out)
+        disc = b * b - 4.0 * a * (c - kinetic)
+        if disc >= 0.0:
+            r1, r2 = (-b + math.sqrt(disc)) / (2.0 * a), (-b - math.sqrt(disc)) / (2.0 * a)
+            out[4] = r1 if abs(r1 - out[4]) <= abs(r2 - out[4]) else r2
+        return
+    _switch_velocity_held(P, xb, theta_new, out)
+
+
+@_jit
+def _switch_velocity_held(P, xb, theta_new, out):
     """YoyoModel.switch_velocity: out = the state after the reset at a phase boundary.
 
     ``smooth``: the momenta of the free coordinates other than θ and the Jacobi energy T2 - T0

@@ -28,6 +28,19 @@ The unwinding angle θ runs monotonically through the phases (DESIGN §2): right
 θ < θ_b, transition for θ_b <= θ < θ_b + π (θ_t = θ - θ_b), left for θ >= θ_b + π
 (θ_l = θ - θ_b - π). The bottom is θ = θ_b + π/2.
 
+The swing at the bottom (``model.theta_s = transition``). The observer's model holds θ_s
+(Eq. 22), which drops what the string's swing costs at each bottom: the centre swinging under
+the string end drags the string angle against its friction c, a loss whose share of the energy
+grows as η = J / (m r²) falls (docs/identify.md, "The string's swing"). With θ_s free everywhere
+the model is stiff near full wind (the swing's effective inertia goes to J_s as L -> 0, rate
+c / J_s ~ 1e6 1/s) and needs Radau. ``transition`` frees θ_s only in the transition, where the
+string is fully out (rate ~1e2 1/s, fine for the fixed step), and holds it in the fall and the
+climb, where the exact coupling leaves no torque on it (λ_s = 0). At the exit the string angle
+returns to 0 (free, it returns overdamped within ~10-50 ms) and the swing's kinetic energy goes
+back to the spin. Against the model with θ_s free (Radau), TABLE II's first four bottoms agree to
+3 ms (held: 76 ms); a 73 g yo-yo with η = 3.7 to 33 ms (held: 183 ms at the 3rd bottom), where
+the free model loses part of the swing's energy in the return too.
+
 Everything here is scalar Python on purpose: the systems are 1-4 DOF, and per-call numpy overhead
 would cost more than the arithmetic (see ``yoyo bench``).
 """
@@ -35,12 +48,12 @@ would cost more than the arithmetic (see ``yoyo bench``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import IntEnum
 
 from yoyo.config import HandConfig, ModelConfig, YoyoParams
 
-__all__ = ["Phase", "Spool", "YoyoModel", "STATE_NAMES"]
+__all__ = ["Phase", "Spool", "YoyoModel", "STATE_NAMES", "propagated"]
 
 TWO_PI = 2.0 * math.pi
 HALF_PI = 0.5 * math.pi
@@ -198,6 +211,21 @@ def _solve(A: list[list[float]], b: list[float]) -> list[float]:
     return x
 
 
+def propagated(model: ModelConfig) -> ModelConfig:
+    """``model`` as the observer and the identification propagate it: θ_s held, or free in the
+    transition only when ``model.theta_s = transition`` (never free everywhere: that needs Radau)."""
+    return replace(model, theta_s="transition" if model.theta_s == "transition" else "held")
+
+
+def solve3(a, b, c, d, e, f, r0, r1, r2) -> tuple[float, float, float]:
+    """The symmetric system [[a, b, c], [b, d, e], [c, e, f]] x = r by Cramer's rule."""
+    m0, m1, m2 = d * f - e * e, b * f - c * e, b * e - c * d
+    det = a * m0 - b * m1 + c * m2
+    return ((r0 * m0 - b * (r1 * f - e * r2) + c * (r1 * e - d * r2)) / det,
+            (a * (r1 * f - e * r2) - r0 * m1 + c * (b * r2 - c * r1)) / det,
+            (a * (d * r2 - e * r1) - b * (b * r2 - c * r1) + r0 * m2) / det)
+
+
 class YoyoModel:
     """The analytic model: accelerations, string tension and energy for one configuration.
 
@@ -223,6 +251,13 @@ class YoyoModel:
         self.smooth_switch = model.switch == "smooth"
         self.free = tuple([0] + ([1] if self.theta_s_free else [])
                           + ([3] if self.hand_mode == "force" else []))
+        # theta_s = transition: the string angle is free in the transition only (module doc,
+        # "The swing at the bottom"); ``free`` stays the held set, the reduced state of the ILO
+        self.swing_at_bottom = model.theta_s == "transition"
+        self._free_transition = (tuple(sorted(self.free + (1,))) if self.swing_at_bottom
+                                 else self.free)
+        #: the coordinates of the linearised (reduced) state: those free in some phase
+        self.reduced = self._free_transition
         self.u_y = 0.0      # controller's pull beyond holding [N] (force mode only)
         p = params
         self.feedforward = (p.m + p.m_t) * p.g if hand.feedforward else 0.0  # servo gravity term [N]
@@ -266,9 +301,12 @@ class YoyoModel:
         ``phase`` pins the constraint set (default: the phase θ lies in)."""
         M, f, (cx, cy, ax, ay, sx, sy, bx, by) = self.mass_and_force(t, x, phase)
         a = [0.0, 0.0, 0.0, 0.0]            # the coordinates that are not free stay put
-        free = self.free
+        free = self.free_in(self.spool.phase(x[0]) if phase is None else phase)
         rhs = [f[i] for i in free]
-        sol = _solve([[M[i][j] for j in free] for i in free], rhs)
+        if len(free) == 3 and self.swing_at_bottom:      # (θ, θ_s, y_t): as the compiled kernel
+            sol = solve3(M[0][0], M[0][1], M[0][3], M[1][1], M[1][3], M[3][3], *rhs)
+        else:
+            sol = _solve([[M[i][j] for j in free] for i in free], rhs)
         for i, val in zip(free, sol):
             a[i] = val
         # force of the string on the yo-yo: m (p_ddot - g_vec); tension is its component
@@ -279,6 +317,28 @@ class YoyoModel:
         ths = x[1]
         tension = m * (py + self.params.g) * math.cos(ths) - m * px * math.sin(ths)
         return a, tension
+
+    def free_in(self, phase: Phase) -> tuple:
+        """The free coordinates in ``phase``: :attr:`free`, and θ_s in the transition with
+        ``theta_s = transition``."""
+        return self._free_transition if phase == Phase.TRANSITION else self.free
+
+    def kinetic_split(self, x) -> tuple[float, float, float]:
+        """(a, b, c): the kinetic energy ½ vᵀ M v as a θ̇² + b θ̇ + c [J], the other velocities
+        as they are."""
+        M, _, _ = self.mass_and_force(0.0, x)
+        v = x[4:8]
+        b = c = 0.0
+        for i in range(1, 4):
+            b += M[0][i] * v[i]
+            for j in range(1, 4):
+                c += v[i] * M[i][j] * v[j]
+        return 0.5 * M[0][0], b, 0.5 * c
+
+    def kinetic_energy(self, x) -> float:
+        """½ vᵀ M v over all four coordinates [J] (:meth:`kinetic_split`)."""
+        a, b, c = self.kinetic_split(x)
+        return (a * x[4] + b) * x[4] + c
 
     def deriv(self, t: float, x, phase: Phase | None = None) -> list[float]:
         """dx/dt for the 8-vector state (q, v)."""
@@ -326,6 +386,8 @@ class YoyoModel:
         v is kept as it is (DESIGN §2 says the kink is O(l_w / 2π); this loses or gains
         ~2e-5 of the kinetic energy per switch).
         """
+        if self.swing_at_bottom and self.spool.phase(x_before[0]) == Phase.TRANSITION:
+            return self._leave_transition(t, x_before, theta_new)
         x_new = list(x_before)
         x_new[0] = theta_new
         if not self.smooth_switch:
@@ -371,4 +433,24 @@ class YoyoModel:
                 best = vf
         for i, val in zip(free, best):
             x_new[4 + i] = val
+        return x_new
+
+    def _leave_transition(self, t: float, x_before, theta_new: float) -> list[float]:
+        """The switch out of the transition with ``theta_s = transition``: the string angle
+        returns to 0 (its overdamped return against c, ~10 ms at the bottom, is taken as
+        instantaneous), the switch of the held model follows, and θ̇ is set so that the kinetic
+        energy, the swing's included, is what it was (the root nearest the switch's θ̇)."""
+        x = list(x_before)
+        kinetic = self.kinetic_energy(x)
+        x[1] = x[5] = 0.0
+        self.swing_at_bottom = False
+        try:
+            x_new = self.switch_velocity(t, x, theta_new)
+        finally:
+            self.swing_at_bottom = True
+        a, b, c = self.kinetic_split(x_new)
+        disc = b * b - 4.0 * a * (c - kinetic)
+        if disc >= 0.0:
+            r1, r2 = (-b + math.sqrt(disc)) / (2.0 * a), (-b - math.sqrt(disc)) / (2.0 * a)
+            x_new[4] = r1 if abs(r1 - x_new[4]) <= abs(r2 - x_new[4]) else r2
         return x_new

@@ -32,7 +32,7 @@ __all__ = ["state_indices", "reduce", "expand", "flow_jacobian", "saltation", "t
 
 def state_indices(model: YoyoModel) -> list[int]:
     """Indices of the reduced state in the 8-vector: free coordinates, then their rates."""
-    return list(model.free) + [4 + i for i in model.free]
+    return list(model.reduced) + [4 + i for i in model.reduced]
 
 
 def reduce(model: YoyoModel, x) -> np.ndarray:

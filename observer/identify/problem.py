@@ -31,7 +31,7 @@ from scipy import signal
 
 from yoyo.config import HandConfig, ModelConfig, YoyoParams
 from yoyo.observer.analytic.compiled import simulate_fast
-from yoyo.observer.analytic.dynamics import YoyoModel
+from yoyo.observer.analytic.dynamics import YoyoModel, propagated
 
 __all__ = ["PARAMETERS", "PHYSICAL", "STRING_MODE", "UNITS", "CHANNEL_UNITS", "BOUND_FACTOR",
            "T0_BOUND", "T0_SCALE", "HAND_FIXED_TOL", "IdentifyError", "Channel", "Problem",
@@ -175,11 +175,12 @@ class Problem:
 
 
 def analytic_model(problem: Problem, values: dict) -> YoyoModel:
-    """The analytic model (θ_s held, hand fixed) with the physical parameters of ``values``
+    """The analytic model (θ_s held or ``transition``, :func:`~yoyo.observer.analytic.dynamics.propagated`;
+    hand fixed) with the physical parameters of ``values``
     (SI), the others from ``problem.params``."""
     phys = {k: v for k, v in values.items() if k in PHYSICAL}
     p = replace(problem.params, **phys) if phys else problem.params
-    return YoyoModel(p, replace(problem.model, theta_s="held"), replace(problem.hand, mode="fixed"))
+    return YoyoModel(p, propagated(problem.model), replace(problem.hand, mode="fixed"))
 
 
 def simulate_release(problem: Problem, values: dict, duration: float | None = None):

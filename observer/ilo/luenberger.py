@@ -57,7 +57,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from yoyo.config import Config
-from yoyo.observer.analytic.dynamics import STATE_NAMES, Phase, YoyoModel
+from yoyo.observer.analytic.dynamics import STATE_NAMES, Phase, YoyoModel, propagated
 from yoyo.observer.analytic.linearize import state_indices
 from yoyo.observer.analytic.propagator import Deferred, Propagator
 from yoyo.observer.ilo.gaps import GapTracker, peak_speed
@@ -159,7 +159,7 @@ class ImpulsiveLuenbergerObserver:
 
     def __init__(self, cfg: Config, x0=None, t0: float = 0.0, gate: float | None = None,
                  history: float = 6.0, hand=None):
-        mcfg = replace(cfg.model, theta_s="held")
+        mcfg = propagated(cfg.model)
         # the model's hand runs the robot's own holding servo on the model's hand; the input u
         # given per tick is the controller's pull beyond holding (the robot knows both)
         hand = replace(cfg.hand if hand is None else hand, mode="force")

@@ -52,6 +52,9 @@ def assert_same_events(fast_list, py_list, keys):
     ["model.left_length=paper"],
     ["model.switch=continuous", "hand.mode=force"],
     ["model.coupling=paper", "hand.mode=force"],
+    ["model.theta_s=transition"],
+    ["model.theta_s=transition", "hand.mode=force"],
+    ["model.theta_s=transition", "yoyo.m=0.0731", "yoyo.r=0.0123", "yoyo.J=4.06e-5", "yoyo.l=0.128"],
 ])
 def test_whole_run_equals_python_rk4(overrides):
     """Every sample, event and the status of simulate(method='rk4') with the same step, for each
@@ -93,6 +96,25 @@ def test_deriv_and_tension_equal_the_python_model():
             for phase in (None, Phase.RIGHT, Phase.TRANSITION, Phase.LEFT):
                 np.testing.assert_allclose(fm.deriv(x, u, phase), ym.deriv(0.0, x, phase), **ROUNDOFF)
             assert fm.tension(x, u) == pytest.approx(ym.accelerations(0.0, x)[1], rel=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["fixed", "force"])
+def test_swing_at_the_bottom_equals_the_python_model(mode):
+    """theta_s = transition: dx/dt with the string angle swinging in the transition (θ_s, θ̇_s
+    not 0), and the exit's reset, which keeps the kinetic energy (the swing's included)."""
+    _, ym, fm = models("model.theta_s=transition", f"hand.mode={mode}")
+    s = ym.spool
+    ym.u_y = 0.2
+    for th in (s.theta_b + 0.4, s.theta_bottom, s.theta_left - 0.3):
+        x = [th, 0.03, 0.0, 2e-3, 60.0, 1.5, 0.0, -0.01]
+        np.testing.assert_allclose(fm.deriv(x, 0.2, None), ym.deriv(0.0, x), **ROUNDOFF)
+        assert ym.deriv(0.0, x)[5] != 0.0                     # θ_s accelerates in the transition
+    x_out = [s.theta_b + 0.4, 0.0, 0.0, 2e-3, 60.0, 0.0, 0.0, -0.01]
+    assert ym.deriv(0.0, [0.3] + x_out[1:])[5] == 0.0         # ... and is held in the fall
+    xb = [s.theta_left - 1e-12, 0.04, 0.0, 2e-3, 60.0, -1.2, 0.0, -0.01]
+    xa = ym.switch_velocity(0.0, xb, s.theta_left + 1e-12)
+    assert xa[1] == xa[5] == 0.0
+    assert ym.kinetic_energy(xa) == pytest.approx(ym.kinetic_energy(xb), rel=1e-12)
 
 
 def test_force_hand_zero_order_hold_ticks_equal_python():
