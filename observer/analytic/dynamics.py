@@ -388,6 +388,10 @@ class YoyoModel:
         """
         if self.swing_at_bottom and self.spool.phase(x_before[0]) == Phase.TRANSITION:
             return self._leave_transition(t, x_before, theta_new)
+        return self._switch_held(t, x_before, theta_new)
+
+    def _switch_held(self, t: float, x_before, theta_new: float) -> list[float]:
+        """:meth:`switch_velocity` over the free coordinates of the fall and climb."""
         x_new = list(x_before)
         x_new[0] = theta_new
         if not self.smooth_switch:
@@ -443,11 +447,7 @@ class YoyoModel:
         x = list(x_before)
         kinetic = self.kinetic_energy(x)
         x[1] = x[5] = 0.0
-        self.swing_at_bottom = False
-        try:
-            x_new = self.switch_velocity(t, x, theta_new)
-        finally:
-            self.swing_at_bottom = True
+        x_new = self._switch_held(t, x, theta_new)
         a, b, c = self.kinetic_split(x_new)
         disc = b * b - 4.0 * a * (c - kinetic)
         if disc >= 0.0:
