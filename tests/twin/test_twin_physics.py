@@ -51,7 +51,7 @@ def test_string_swing_loss_separates_held_model_on_heavy_yoyo():
     # string angle against its friction c) takes a large share of the energy: the plant with the
     # swing held equals the held model, the plant with the swing free equals the paper's model
     # with θ_s free (Radau), both to the acceptance tolerances of issue 3 (1 ms, 3 ms; measured
-    # 0.1 ms and 1.9 ms), while the held model misses the swing's loss by more than a tenth of a
+    # 0.1 ms and 0.8 ms), while the held model misses the swing's loss by more than a tenth of a
     # half cycle by the 3rd bottom (measured 183 ms of ~550 ms): docs/limits.md.
     y = HEAVY_LIGHT_DISC
     plant_held = _bottoms(y + AE + ["plant.swing=held"])
