@@ -252,12 +252,10 @@ class YoyoModel:
         self.free = tuple([0] + ([1] if self.theta_s_free else [])
                           + ([3] if self.hand_mode == "force" else []))
         # theta_s = transition: the string angle is free in the transition only (module doc,
-        # "The swing at the bottom"); ``free`` stays the held set, the reduced state of the ILO
+        # "The swing at the bottom"); ``free`` stays the set of the fall and climb
         self.swing_at_bottom = model.theta_s == "transition"
-        self._free_transition = (tuple(sorted(self.free + (1,))) if self.swing_at_bottom
-                                 else self.free)
         #: the coordinates of the linearised (reduced) state: those free in some phase
-        self.reduced = self._free_transition
+        self.reduced = tuple(sorted(self.free + (1,))) if self.swing_at_bottom else self.free
         self.u_y = 0.0      # controller's pull beyond holding [N] (force mode only)
         p = params
         self.feedforward = (p.m + p.m_t) * p.g if hand.feedforward else 0.0  # servo gravity term [N]
@@ -301,7 +299,9 @@ class YoyoModel:
         ``phase`` pins the constraint set (default: the phase θ lies in)."""
         M, f, (cx, cy, ax, ay, sx, sy, bx, by) = self.mass_and_force(t, x, phase)
         a = [0.0, 0.0, 0.0, 0.0]            # the coordinates that are not free stay put
-        free = self.free_in(self.spool.phase(x[0]) if phase is None else phase)
+        free = self.free
+        if self.swing_at_bottom:
+            free = self.free_in(self.spool.phase(x[0]) if phase is None else phase)
         rhs = [f[i] for i in free]
         if len(free) == 3 and self.swing_at_bottom:      # (θ, θ_s, y_t): as the compiled kernel
             sol = solve3(M[0][0], M[0][1], M[0][3], M[1][1], M[1][3], M[3][3], *rhs)
@@ -321,7 +321,7 @@ class YoyoModel:
     def free_in(self, phase: Phase) -> tuple:
         """The free coordinates in ``phase``: :attr:`free`, and θ_s in the transition with
         ``theta_s = transition``."""
-        return self._free_transition if phase == Phase.TRANSITION else self.free
+        return self.reduced if phase == Phase.TRANSITION else self.free
 
     def kinetic_split(self, x) -> tuple[float, float, float]:
         """(a, b, c): the kinetic energy ½ vᵀ M v as a θ̇² + b θ̇ + c [J], the other velocities

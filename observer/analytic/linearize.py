@@ -31,7 +31,8 @@ __all__ = ["state_indices", "reduce", "expand", "flow_jacobian", "saltation", "t
 
 
 def state_indices(model: YoyoModel) -> list[int]:
-    """Indices of the reduced state in the 8-vector: free coordinates, then their rates."""
+    """Indices of the reduced state in the 8-vector: the coordinates free in some phase
+    (``model.reduced``), then their rates."""
     return list(model.reduced) + [4 + i for i in model.reduced]
 
 
