@@ -227,6 +227,22 @@ class FastModel:
             if status != kn.ST_FULL:
                 return events
 
+    def replay_unchecked(self, x: np.ndarray, t: float, t_ends: np.ndarray, us: np.ndarray,
+                         t_edge: float, partition: float, dt: float) -> np.ndarray | None:
+        """:meth:`advance_unchecked` to each of ``t_ends`` in turn with ``us[i]`` held, each
+        interval also cut at the pieces' edges (every ``partition`` [s] from ``t_edge``), in one
+        compiled call (the ILO's replay after a correction; the same values as the calls one by
+        one). Returns the rows [kind, t, a1, a2, x] of what the calls would have met, in order:
+        the events (:meth:`event` reads one), ``EV_EDGE`` where a piece ends and ``EV_TICK`` where
+        an interval does; None where a ``'stop'`` event came on the way (x then is not
+        meaningful: the caller goes one call at a time)."""
+        log, _, status = kn.run_replay(self.P, x, t, t_ends, us, t_edge, partition, dt)
+        return log if status == kn.ST_OK else None
+
+    def event(self, row: np.ndarray) -> Event:
+        """The :class:`Event` of one event row of the kernels."""
+        return _events(row[None, :], self.P)[0]
+
     def propagate(self, x, t0: float, t1: float, dt: float | None = None, u_y: float = 0.0
                   ) -> tuple[np.ndarray, tuple[Event, ...]]:
         """Propagate x from t0 to t1 with the pull u_y held (one tick, or more); x is not changed.

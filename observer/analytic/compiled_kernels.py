@@ -24,9 +24,9 @@ from numba import njit
 __all__ = ["P_M", "P_MT", "P_J", "P_JS", "P_E", "P_C", "P_G", "P_R", "P_RS", "P_L", "P_KW", "P_TB",
            "P_TL", "P_TEND", "P_TBOT", "P_LEFT_PAPER", "P_FORCE", "P_FF", "P_KP", "P_KD", "P_Y0",
            "P_SMOOTH", "P_KC", "P_SWING", "P_SIZE", "EV_SWITCH", "EV_BOTTOM", "EV_APEX", "EV_STOP",
-           "EV_WIDTH",
+           "EV_EDGE", "EV_TICK", "EV_WIDTH",
            "SAMPLE_WIDTH", "ST_OK", "ST_REWOUND_RIGHT", "ST_REWOUND_LEFT", "ST_DEAD", "ST_FULL",
-           "phase_index", "accel", "run_tick", "run_zoh", "run_simulate"]
+           "phase_index", "accel", "run_tick", "run_zoh", "run_replay", "run_simulate"]
 
 # -- packed parameters (float64 vector P) --------------------------------------------------------
 P_M, P_MT, P_J, P_JS, P_E, P_C, P_G = 0, 1, 2, 3, 4, 5, 6
@@ -37,6 +37,8 @@ P_SIZE = 24
 
 # -- event rows: [kind, t, a1, a2, x0..x7] -------------------------------------------------------
 EV_SWITCH, EV_BOTTOM, EV_APEX, EV_STOP = 0, 1, 2, 3
+#: rows of run_replay's log beside the events: a Φ piece edge reached, a tick's end
+EV_EDGE, EV_TICK = 10, 11
 EV_WIDTH = 12
 # -- sample rows: [t, x0..x7, tension, phase, centre x, centre y] --------------------------------
 SAMPLE_WIDTH = 13
@@ -602,6 +604,37 @@ def run_zoh(P, x, t0, tick, u_seq, dt):
         if status != ST_OK:
             break
     return t, status, ev[:nev]
+
+
+@_jit_nogil
+def run_replay(P, x, t, t_ends, us, t_edge, partition, dt):
+    """The ILO's replay after a correction in one call: x (array, in place) to t_ends[i] with
+    us[i] held, for each i, exactly as the propagator advances one tick at a time (each tick cut
+    at the Φ piece edges, every ``partition`` from ``t_edge``; each cut one run_tick, k
+    recomputed at its start). Returns (log, t_edge, status): rows [kind, t, a1, a2, x] in the
+    order the propagator meets them (the events, EV_EDGE at a piece edge, EV_TICK at a tick's
+    end); status != ST_OK: a stop event ended the replay there (the caller replays in Python)."""
+    log = np.empty((64, EV_WIDTH))
+    rs = np.empty(3)
+    n = 0
+    xt = _tup(x)
+    for i in range(t_ends.shape[0]):
+        t_next, u = t_ends[i], us[i]
+        while t < t_next - 1e-12:
+            t_stop = min(t_next, t_edge)
+            kt = _f_call(P, xt, -1, u)[0]
+            rs[0], rs[1], rs[2] = -np.inf, np.nan, -1.0
+            _, xt, kt, n, _, status, log, _ = _run(P, xt, kt, t, t_stop, dt, u, log, n, log, 0, rs,
+                                                   False, True)
+            _store(x, xt)
+            if status != ST_OK:
+                return log[:n], t_edge, status
+            t = t_stop
+            if t >= t_edge - 1e-12:
+                log, n = _push(log, n, EV_EDGE, t, 0.0, 0.0, xt)
+                t_edge = t + partition
+        log, n = _push(log, n, EV_TICK, t, 0.0, 0.0, xt)
+    return log[:n], t_edge, ST_OK
 
 
 @_jit

@@ -28,6 +28,7 @@ from collections import deque
 import numpy as np
 from scipy.linalg import expm
 
+from yoyo.observer.analytic import compiled_kernels as kn
 from yoyo.observer.analytic.compiled import FastModel
 from yoyo.observer.analytic.dynamics import Phase, YoyoModel
 from yoyo.observer.analytic.linearize import saltation, state_indices
@@ -217,6 +218,41 @@ class Propagator:
                 self.A_node = self._defer_jacobian(self.x)
                 self.t_edge = self.t + self.partition
         return out
+
+    def advance_ticks(self, t_ends: list[float], us: list[float], on_tick) -> None:
+        """:meth:`advance` to ``t_ends[i]`` with ``u = us[i]`` for each i in turn; after each but
+        the last, ``on_tick(i, t, x, us[i + 1])`` with the time and state reached (x a fresh
+        array), which must hold that next input (set :attr:`u`). The same values, factors and
+        order as those calls one by one (``tests/observer/test_propagator.py``), with the RK4
+        steps of all of them in one compiled call: the ILO's replay of the ~70 ticks since a
+        late-detected bottom (issue 20)."""
+        fast = self.fast
+        log = fast.replay_unchecked(self.x.copy(), self.t, np.array(t_ends), np.array(us),
+                                    self.t_edge, self.partition, fast.dt)
+        last = len(t_ends) - 1
+        if log is None:                        # a stop on the way (rare): one call at a time
+            for i, t in enumerate(t_ends):
+                self.advance(t)
+                if i < last:
+                    on_tick(i, self.t, self.x.copy(), us[i + 1])
+            return
+        i = 0
+        xs = log[:, 4:]
+        times = log[:, 1].tolist()
+        for j, kind in enumerate(log[:, 0].tolist()):
+            if kind == kn.EV_TICK:
+                if i < last:
+                    on_tick(i, times[j], xs[j], us[i + 1])
+                i += 1
+            elif kind == kn.EV_EDGE:
+                t = self.t = times[j]
+                self._close_piece(t)
+                self.A_node = self._defer(self._jacobian_of, xs[j].copy(), self.u, fast.friction)
+                self.t_edge = t + self.partition
+            elif kind == kn.EV_SWITCH:
+                self._switch(fast.event(log[j]))
+        self.t = float(log[-1, 1])
+        self.x[:] = log[-1, 4:]
 
     def _switch(self, ev) -> None:
         """Close the piece at the switch, take its saltation matrix, linearise anew."""

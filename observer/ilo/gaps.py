@@ -117,7 +117,13 @@ class GapTracker:
         between consecutive accepted bottoms (None before one was measured). A median, so that
         one odd interval (a spurious pulse taken for a bottom) does not set the count of the next
         gap."""
-        return float(np.median(self.intervals)) if self.intervals else None
+        if not self.intervals:
+            return None
+        # np.median's value (the middle one, or the two middle ones' sum over 2) without its
+        # array overhead (~50 µs, twice per correction)
+        s = sorted(self.intervals)
+        h = len(s) // 2
+        return float(s[h]) if len(s) % 2 else float((s[h - 1] + s[h]) / 2)
 
     def margin(self) -> float:
         """A quarter of the expected half cycle [s]: model bottoms closer than this to an event

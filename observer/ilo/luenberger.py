@@ -99,7 +99,8 @@ class ObserverUpdate:
     status: str                        # 'corrected' | 'resync' | 'rejected'
     innovation: list = field(default_factory=list)
     gain: list = field(default_factory=list)
-    eigenvalues: list = field(default_factory=list)
+    #: Φ - L C Φ of the placed gain (None if no gain was placed): :meth:`eigenvalues` are its
+    closed_loop: np.ndarray | None = None
     theta_dot_before: float = math.nan
     theta_dot_after: float = math.nan
     interval: float = math.nan
@@ -108,6 +109,13 @@ class ObserverUpdate:
 
     def as_dict(self) -> dict:
         return {k: v for k, v in self.__dict__.items()}
+
+    def eigenvalues(self) -> list:
+        """eig(Φ - L C Φ) of the placed gain, by modulus then angle ([] if none was placed).
+        Computed when asked, not on the tick of the correction (they should be the poles)."""
+        if self.closed_loop is None:
+            return []
+        return sorted(np.linalg.eigvals(self.closed_loop).tolist(), key=lambda v: (abs(v), np.angle(v)))
 
 
 @dataclass
@@ -118,7 +126,7 @@ class EventDecision:
     block: np.ndarray                   # the block after the event (the predicted one if rejected)
     missed: int = 0                     # bottoms missed since the last accepted one (counted)
     gain: list = field(default_factory=list)           # L of Eq. (10), if placed
-    eigenvalues: list = field(default_factory=list)    # eig(Φ - L C Φ), if placed
+    closed_loop: np.ndarray | None = None               # Φ - L C Φ, if placed
     doubted: bool = False               # rejected as a lone far pulse (not a bottom)
 
 
@@ -195,6 +203,14 @@ class ImpulsiveLuenbergerObserver:
         self._tracking = False          # the last accepted bottom was corrected, not resynced
         self._doubted = 0               # far pulses rejected in a row since the last bottom
         self._seg = 0                   # accepted corrections so far (the history's segments)
+        # gains placed ahead, while the virtual yo-yo is near its bottom, for the Φ a correction
+        # there will use: keyed by that Φ block's bytes, so a hit is the same function of the
+        # same numbers (bit-identical), only computed on an earlier tick (issue 20)
+        self._gains: dict[bytes, tuple | None] = {}
+        self._ahead_node: Deferred | None = None
+        # a correction places a gain only within the gate of the bottom (else it resyncs): place
+        # ahead for the Φ current while |θ - θ_bottom| is within the gate and half a radian
+        self._near_bottom = self.gate + 0.5
         #: the virtual state the last accepted correction set, at its event time
         self.corrected_state: np.ndarray | None = None
 
@@ -226,17 +242,31 @@ class ImpulsiveLuenbergerObserver:
         self.history.append(_Tick(p.t, p.x.copy(), u, p.Phi_node, p.A_node, p.t_piece, p.t_edge, self._seg))
         p.u = u
 
+    def _replayed(self, i: int, t: float, x: np.ndarray, u: float) -> None:
+        """A tick of the replay reached (t, x; x a view the history may keep): record it, then
+        hold u (:meth:`_apply` for a replayed tick)."""
+        p = self.prop
+        self.history.append(_Tick(t, x, u, p.Phi_node, p.A_node, p.t_piece, p.t_edge, self._seg))
+        p.u = u
+
     def step(self, t_next: float, u: float) -> None:
         """Advance the virtual yo-yo to ``t_next`` with the pull ``u`` [N] held; compute one of
         Φ's deferred factors (:meth:`Propagator.drain`)."""
         self._apply(u)
-        self.prop.advance(t_next)
-        self.prop.drain()
+        p = self.prop
+        p.advance(t_next)
+        p.drain()
+        node = p.Phi_node
+        if node is not self._ahead_node and node.value is not None \
+                and abs(p.x.item(THETA) - self.theta_bottom) < self._near_bottom:
+            self._ahead_node = node              # at most one gain per tick, as drain does
+            self._gain(node.value)
 
     def reinitialise(self, x) -> None:
         """Set the virtual state (e.g. the initial guess) and restart Φ."""
         self.prop.x[:] = x
         self.prop.restart()
+        self._gains.clear()
 
     # -- correction -----------------------------------------------------------------------------
 
@@ -311,7 +341,7 @@ class ImpulsiveLuenbergerObserver:
             self._doubted += 1
         upd = ObserverUpdate(k=len(self.updates), t_event=t_event, t_detected=t_detected,
                              status=decision.status, innovation=innov.tolist(), gain=decision.gain,
-                             eigenvalues=decision.eigenvalues, theta_dot_before=zb[1],
+                             closed_loop=decision.closed_loop, theta_dot_before=zb[1],
                              interval=interval, missed=decision.missed)
         z[self.block] = decision.block
         z[self.hand_slot] = y_t                      # hand height from the encoder
@@ -320,10 +350,9 @@ class ImpulsiveLuenbergerObserver:
             self.corrected_state = self.x.copy()
         upd.theta_dot_after = float(self.x[THETA_DOT])
         self.updates.append(upd)
-        for tick in replay:                  # the ticks since t_event, with their inputs
-            self.prop.advance(tick.t)
-            self._apply(tick.u)
-        self.prop.advance(t_now)
+        # the ticks since t_event, with their inputs (one compiled call for their RK4 steps)
+        self.prop.advance_ticks([tick.t for tick in replay] + [t_now],
+                                [self.prop.u] + [tick.u for tick in replay], self._replayed)
         return upd
 
     def _output(self, zb: np.ndarray, theta_measured: float | None, peak_tension: float | None,
@@ -382,20 +411,23 @@ class ImpulsiveLuenbergerObserver:
             # Φ over a very short interval is nearly I and the pair is not (numerically)
             # observable: such an event (a double pulse) carries no usable information
             return EventDecision("rejected", zb, missed)
-        L, eig = gain
-        return EventDecision("corrected", zb + L @ innov, missed, L.tolist(), eig)
+        L, closed = gain
+        return EventDecision("corrected", zb + L @ innov, missed, L.tolist(), closed)
 
     def _gain(self, Phi: np.ndarray) -> tuple[np.ndarray, list] | None:
-        """The gain of Eq. (10) placed for Φ (the reduced state's transition matrix) and the
-        eigenvalues it gives, or None where the pair is not (numerically) observable."""
+        """The gain of Eq. (10) placed for Φ (the reduced state's transition matrix) and
+        Φ - L C Φ on the block, or None where the pair is not (numerically) observable."""
         Phi_b = Phi[np.ix_(self.block, self.block)]
+        key = Phi_b.tobytes()
+        if key in self._gains:
+            return self._gains[key]
         try:
             L = observer_gain(Phi_b, self.C, self.poles)
+            out = (L, Phi_b - L @ self.C @ Phi_b)
         except (ValueError, np.linalg.LinAlgError):
-            return None
-        eig = sorted(np.linalg.eigvals(Phi_b - L @ self.C @ Phi_b).tolist(),
-                     key=lambda v: (abs(v), np.angle(v)))
-        return L, eig
+            out = None
+        self._gains[key] = out
+        return out
 
     def _accept(self, upd: ObserverUpdate, z: np.ndarray) -> None:
         """Write the corrected reduced state z into the virtual yo-yo, record the bottom and
@@ -419,6 +451,7 @@ class ImpulsiveLuenbergerObserver:
         self._doubted = 0
         self._seg += 1
         self.prop.restart()
+        self._gains.clear()                     # a new interval: the gains placed ahead are void
 
     # -- the gap handling, as the tests and tools see it ------------------------------------------
 

@@ -37,9 +37,16 @@ def place(A: np.ndarray, B: np.ndarray, poles: np.ndarray) -> np.ndarray:
 _GEQRF, _ORGQR = get_lapack_funcs(("geqrf", "orgqr"), (np.zeros((2, 1)),))
 
 
+_LWORK: dict = {}
+
+
 def _lapack(f, *args):
-    """A LAPACK call as scipy.linalg's ``safecall`` makes it: workspace query, then the call."""
-    lwork = f(*args, lwork=-1)[-2][0].real.astype(np.int_)
+    """A LAPACK call as scipy.linalg's ``safecall`` makes it: workspace query, then the call. The
+    query's answer depends on the routine and the shape only: asked once per shape."""
+    key = (f.typecode, f.__name__, args[0].shape)
+    lwork = _LWORK.get(key)
+    if lwork is None:
+        lwork = _LWORK[key] = f(*args, lwork=-1)[-2][0].real.astype(np.int_)
     ret = f(*args, lwork=lwork)
     if ret[-1] < 0:
         raise ValueError(f"illegal value in argument {-ret[-1]} of LAPACK {f.__name__}")
@@ -47,14 +54,15 @@ def _lapack(f, *args):
 
 
 def _qr_full(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(Q, R) of a real M x N matrix with M >= N: :func:`scipy.linalg.qr` (``mode='full'``), its
-    LAPACK calls without its wrapper (~40 µs a call here, for a 2 x 1 matrix)."""
+    """(Q, the packed R) of a real M x N matrix with M >= N: :func:`scipy.linalg.qr`
+    (``mode='full'``), its LAPACK calls without its wrapper (~40 µs a call here, for a 2 x 1
+    matrix). R is above the diagonal of the second (``np.triu`` of it is scipy's R)."""
     M, N = a.shape
     qr, tau = _lapack(_GEQRF, a)
     qqr = np.empty((M, M))
     qqr[:, :N] = qr
     Q, = _lapack(_ORGQR, qqr, tau)
-    return Q, np.triu(qr)
+    return Q, qr
 
 
 def place_one_output(A: np.ndarray, B: np.ndarray, poles: np.ndarray) -> np.ndarray:
@@ -63,19 +71,17 @@ def place_one_output(A: np.ndarray, B: np.ndarray, poles: np.ndarray) -> np.ndar
     step for step."""
     n = A.shape[0]
     poles = np.sort(poles)                   # scipy's _order_complex_poles for real poles
-    u, z = _qr_full(B)
-    u0, u1, z = u[:, :1], u[:, 1:], z[:1, :]
+    u, qr = _qr_full(B)
+    u0, u1, z = u[:, :1], u[:, 1:], np.triu(qr[:1, :])
+    eye = np.eye(n)
     columns = []
     for j in range(n):
-        pole_space_j = np.dot(u1.T, A - poles[j] * np.eye(n)).T
+        pole_space_j = np.dot(u1.T, A - poles[j] * eye).T
         Q, _ = _qr_full(pole_space_j)
         ker_pole_j = Q[:, pole_space_j.shape[1]:]
         t_j = np.sum(ker_pole_j, axis=1)[:, np.newaxis]
         columns.append(t_j / np.linalg.norm(t_j))
-    transfer_matrix = columns[0]
-    for t_j in columns[1:]:
-        transfer_matrix = np.hstack((transfer_matrix, t_j))
-    transfer_matrix = transfer_matrix.astype(complex)
+    transfer_matrix = np.hstack(columns).astype(complex)
     try:
         m = np.linalg.solve(transfer_matrix.T, np.dot(np.diag(poles), transfer_matrix.T)).T
         gain_matrix = np.linalg.solve(z, np.dot(u0.T, m - A))

@@ -148,3 +148,42 @@ def test_voted_speed_overrules_the_model_only_when_both_others_disagree():
     assert obs.voted_speed(24.0, peak(30.0)) == pytest.approx(29.5)   # both say faster: median
     edge = 29.5 / (1.0 + 0.999 * cfg.observer.outvote_margin)     # just inside the margin
     assert obs.voted_speed(edge, peak(30.0)) == pytest.approx(edge)
+
+
+def test_half_cycle_is_numpys_median_bit_for_bit():
+    """The gap tracker's half cycle (a median without numpy's array overhead) equals np.median
+    exactly, for odd and even counts of kept intervals."""
+    cfg = load_config(overrides=["observer.half_cycles_kept=7"])
+    gaps = ImpulsiveLuenbergerObserver(cfg).gaps
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        gaps.intervals.clear()
+        for v in rng.uniform(0.3, 1.2, size=rng.integers(1, 8)):
+            gaps.intervals.append(float(v))
+        assert gaps.half_cycle == float(np.median(gaps.intervals))
+
+
+def test_a_gain_placed_ahead_is_the_gain_placed_at_the_correction():
+    """The observer places gains ahead, on the ticks near its bottom, for the Φ a correction there
+    will use (keyed by Φ's bytes): the correction at the bottom then finds its gain placed, and
+    it is bit for bit the gain placed for that Φ on the spot."""
+    cfg = load_config(overrides=["model.theta_s=held", "hand.mode=force", "observer.initial_interval=0.95"])
+    obs = ImpulsiveLuenbergerObserver(cfg)
+    t = 0.0
+    while not obs.gaps.model_bottoms(0.0, t):        # propagate past the model's first bottom
+        t = round(t + 1e-3, 9)
+        obs.step(t, 0.0)
+    for _ in range(40):                              # the pulse is detected ~40 ms later
+        t = round(t + 1e-3, 9)
+        obs.step(t, 0.0)
+    placed = dict(obs._gains)
+    assert placed                                    # gains were placed ahead near the bottom
+    t_event = obs.gaps.model_bottoms(0.0, t)[0] + 0.004      # the real bottom, 4 ms after the model's
+    replay = obs._rewind_to(t_event)
+    Phi_b = obs.Phi[np.ix_(obs.block, obs.block)]
+    key = Phi_b.tobytes()
+    assert key in placed                             # the correction's Φ had its gain placed ahead
+    L = observer_gain(Phi_b, obs.C, obs.poles)
+    assert np.array_equal(placed[key][0], L)
+    assert np.array_equal(placed[key][1], Phi_b - L @ obs.C @ Phi_b)
+    assert len(replay) > 30

@@ -1,6 +1,7 @@
 """The observer's incremental, compiled propagation against the Python transition_matrix."""
 
 import numpy as np
+import pytest
 
 from yoyo.config import load_config
 from yoyo.observer.analytic.dynamics import YoyoModel
@@ -88,3 +89,57 @@ def test_a_long_chain_of_deferred_factors_is_computed_without_recursion():
     _run(drained, 0.3, 20000, drain=True)
     assert len(lazy._pending) > 2000
     assert np.array_equal(lazy.Phi, drained.Phi)
+
+
+def _one_by_one(prop, t_ends, us, seen):
+    prop.u = us[0]
+    for i, t in enumerate(t_ends):
+        prop.advance(t)
+        if i + 1 < len(t_ends):
+            seen.append((prop.t, prop.x.copy(), prop.Phi_node, prop.t_piece, prop.t_edge))
+            prop.u = us[i + 1]
+
+
+def _in_one_call(prop, t_ends, us, seen):
+    def on_tick(i, t, x, u):
+        seen.append((t, x.copy(), prop.Phi_node, prop.t_piece, prop.t_edge))
+        prop.u = u
+
+    prop.u = us[0]
+    prop.advance_ticks(t_ends, us, on_tick)
+
+
+@pytest.mark.parametrize("theta_s", ["held", "transition"])
+@pytest.mark.parametrize("start", ["fall", "rewinds"])
+def test_the_replay_in_one_call_is_bit_identical_to_tick_by_tick(theta_s, start):
+    """advance_ticks (the ILO's replay: one compiled call) against advance one tick at a time:
+    the same state, time, Φ (bits), piece edges and per-tick records, over 0.6 s from an
+    off-grid time (a rewind lands at the event time) with a pull that changes every tick,
+    through two phase switches and the piece edges; and, where the yo-yo winds up fully on the
+    way (a 'stop': the compiled call gives up), through the one-by-one fallback."""
+    cfg = load_config(overrides=[f"model.theta_s={theta_s}", "hand.mode=force"])
+    m = YoyoModel(cfg.model_params, cfg.model, cfg.hand)
+    t0 = 0.3000137
+    x0 = flow_map(m, m.initial_state(), 0.0, t0, dt=5e-4)
+    if start == "rewinds":                       # climbing the last half turn: wound up in ~15 ms
+        x0 = np.array(x0)
+        x0[0], x0[4] = 0.5, -30.0
+    t_ends = [round(0.301 + 1e-3 * k, 12) for k in range(600)]
+    us = [0.3 * np.sin(0.05 * k) for k in range(600)]
+    probe = Propagator(m, partition=0.023, x0=x0, t0=t0)
+    stops = probe.fast.replay_unchecked(probe.x.copy(), t0, np.array(t_ends), np.array(us), probe.t_edge,
+                                        0.023, probe.fast.dt) is None
+    assert stops == (start == "rewinds")          # the case takes the path it is meant to test
+    out = {}
+    for name, fn in (("one by one", _one_by_one), ("one call", _in_one_call)):
+        prop = Propagator(m, partition=0.023, x0=x0, t0=t0)
+        seen: list = []
+        fn(prop, t_ends, us, seen)
+        out[name] = (prop, seen)
+    (a, sa), (b, sb) = out["one by one"], out["one call"]
+    assert a.t == b.t and np.array_equal(a.x, b.x) and np.array_equal(a.Phi, b.Phi)
+    assert (a.t_piece, a.t_edge) == (b.t_piece, b.t_edge)
+    assert len(sa) == len(sb) == 599
+    for ra, rb in zip(sa, sb):
+        assert ra[0] == rb[0] and np.array_equal(ra[1], rb[1]) and ra[3:] == rb[3:]
+        assert np.array_equal(ra[2].get(), rb[2].get())
