@@ -470,3 +470,30 @@ def test_a_worker_with_other_code_refuses_the_scenario(tmp_path):
     scenarios, base = plan(spec, base_config(spec))
     row = run_scenario({**scenarios[0].task(base), "code": "0123456789abcdef"})
     assert row["status"] == "failed" and "the campaign 0123456789abcdef" in row["reason"]
+
+
+def test_report_tells_ok_runs_whose_observer_was_lost(campaign, capsys):
+    """An ok run (the yo-yo kept going) whose rms θ̇ error is above 100% counts as a success but
+    is named apart, on the terminal, in the JSON and in report.md (a copy of the campaign with
+    one ok row's stored error set to 250%)."""
+    import sqlite3
+
+    before = campaign["tmp"] / "report-before.json"
+    assert main(["campaign", "report", str(campaign["out"]), "--out", str(campaign["tmp"] / "rb"),
+                 "--json", str(before)]) == 0
+    lost_before = json.loads(before.read_text())["summary"]["ok_observer_lost"]
+    copy = campaign["tmp"] / "tampered"
+    shutil.copytree(campaign["out"], copy)
+    con = sqlite3.connect(copy / "campaign.sqlite")
+    (sid,) = con.execute("SELECT id FROM results WHERE status = 'ok' AND theta_dot_error_rms < 1 "
+                         "ORDER BY id LIMIT 1").fetchone()
+    con.execute("UPDATE results SET theta_dot_error_rms = 2.5 WHERE id = ?", (sid,))
+    con.commit()
+    con.close()
+    out, js = campaign["tmp"] / "report-tampered", campaign["tmp"] / "report-tampered.json"
+    assert main(["campaign", "report", str(copy), "--out", str(out), "--json", str(js)]) == 0
+    res = json.loads(js.read_text())
+    assert sorted(res["summary"]["ok_observer_lost"]) == sorted(lost_before + [sid])
+    assert res["summary"]["success_rate"] == 0.5          # still a success, as before
+    assert "ok with the observer lost" in capsys.readouterr().out
+    assert f"`{sid[:8]}`" in (out / "report.md").read_text()
