@@ -99,7 +99,7 @@ class ObserverUpdate:
     status: str                        # 'corrected' | 'resync' | 'rejected'
     innovation: list = field(default_factory=list)
     gain: list = field(default_factory=list)
-    #: Φ - L C Φ of the placed gain (None if no gain was placed): :meth:`eigenvalues` are its
+    #: Φ - L C Φ on the block with the placed gain (None if none was placed); see :meth:`eigenvalues`
     closed_loop: np.ndarray | None = None
     theta_dot_before: float = math.nan
     theta_dot_after: float = math.nan
@@ -414,7 +414,7 @@ class ImpulsiveLuenbergerObserver:
         L, closed = gain
         return EventDecision("corrected", zb + L @ innov, missed, L.tolist(), closed)
 
-    def _gain(self, Phi: np.ndarray) -> tuple[np.ndarray, list] | None:
+    def _gain(self, Phi: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """The gain of Eq. (10) placed for Φ (the reduced state's transition matrix) and
         Φ - L C Φ on the block, or None where the pair is not (numerically) observable."""
         Phi_b = Phi[np.ix_(self.block, self.block)]
