@@ -47,7 +47,7 @@ def drop_log(cfg: Config, plant: str = "mujoco") -> dict[str, np.ndarray]:
     if plant == "mujoco":
         from yoyo.twin.open_loop import run_plant
 
-        _, rec = run_plant(cfg, o.calibration_time, hand_mode="fixed")
+        _, rec = run_plant(cfg, o.calibration_time, hand_mode="fixed", tension_only=True)
         s = rec["samples"]
         t, tension = s["t"], s["tension"]
     else:

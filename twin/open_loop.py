@@ -25,15 +25,23 @@ CSV_COLUMNS = ("t", "theta", "theta_dot", "phase", "L", "tension", "x", "y", "z"
                "twist", "tilt", "stretch", "ncon", "energy")
 
 
-def run_plant(cfg: Config, duration: float, hand_mode: str = "fixed") -> tuple[MujocoPlant, dict]:
-    """Run the plant open loop; return it and the recorded samples (numpy arrays, SI)."""
+def run_plant(cfg: Config, duration: float, hand_mode: str = "fixed", tension_only: bool = False
+              ) -> tuple[MujocoPlant, dict]:
+    """Run the plant open loop; return it and the recorded samples (numpy arrays, SI).
+
+    ``tension_only``: record only ``t`` and ``tension`` (the drop self-calibration's log: the same
+    run, ~20 µs less per recorded millisecond)."""
     plant = MujocoPlant(cfg, hand_mode)
     n_sub = max(1, int(round(RECORD_DT / plant.timestep)))
     n_rec = int(math.ceil(duration / (n_sub * plant.timestep) - 1e-9))
-    rows = np.empty((n_rec + 1, len(CSV_COLUMNS)))
+    columns = ("t", "tension") if tension_only else CSV_COLUMNS
+    rows = np.empty((n_rec + 1, len(columns)))
     status, reason = "ok", ""
 
     def record(i):
+        if tension_only:
+            rows[i] = (plant.time, plant.tension())
+            return
         c = plant.centre()
         rows[i] = (plant.time, plant.theta(), plant.theta_dot(), plant.phase(), plant.unwound_length(),
                    plant.tension(), c[0], c[2], c[1], plant.swing_angle(), plant.twist_angle(),
@@ -59,7 +67,7 @@ def run_plant(cfg: Config, duration: float, hand_mode: str = "fixed") -> tuple[M
         i -= 1
     rows = rows[: i + 1]
     return plant, {"status": status, "reason": reason,
-                   "samples": {k: rows[:, j] for j, k in enumerate(CSV_COLUMNS)}}
+                   "samples": {k: rows[:, j] for j, k in enumerate(columns)}}
 
 
 def _intervals(t: np.ndarray, mask: np.ndarray) -> list[list[float]]:

@@ -100,3 +100,17 @@ def test_the_weight_rule_reads_the_mass_off_the_hold():
     m = cfg.yoyo.m
     assert abs(weight_mismatch({"m": m}, problem, t0)) < 0.1 * WEIGHT_TOLERANCE
     assert weight_mismatch({"m": 1.02 * m}, problem, t0) == pytest.approx(0.02, abs=0.001)
+
+
+def test_the_drops_lean_recording_is_the_same_run():
+    """The self-calibration records only time and tension (``run_plant(tension_only=True)``): the
+    same samples, bit for bit, as the full recording of the same drop."""
+    from yoyo.twin.open_loop import run_plant
+
+    cfg = load_config(None, [])
+    _, full = run_plant(cfg, 1.5, hand_mode="fixed")
+    _, lean = run_plant(cfg, 1.5, hand_mode="fixed", tension_only=True)
+    assert set(lean["samples"]) == {"t", "tension"}
+    for k in ("t", "tension"):
+        assert np.array_equal(lean["samples"][k], full["samples"][k])
+    assert (lean["status"], lean["reason"]) == (full["status"], full["reason"])
