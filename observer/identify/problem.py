@@ -306,16 +306,41 @@ def string_filter(tension: np.ndarray, dt: float, f_s: float, zeta_s: float) -> 
     return out
 
 
+def bilinear_mode(w2: float, c: float, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """``scipy.signal.bilinear([w2], [1, c, w2], fs)``, the string mode's bilinear transform, bit
+    for bit, in ~5 µs instead of ~0.7 ms (issue 20: ~300 designs per drop fit).
+
+    scipy (1.17) builds it with numpy Polynomials: (z + 1) / √(2 fs) and (z − 1) √(2 fs), their
+    powers and products (``np.convolve``) and the sum of the terms, then divides by the leading
+    denominator coefficient. Every coefficient here is that same sequence of IEEE operations
+    (two-term sums are exact to reorder); ``tests/observer/test_identify_plant.py`` asserts
+    equality with scipy. Where scipy would warn of a badly conditioned numerator (|b| <= 1e-14),
+    this is scipy's own call."""
+    fac = math.sqrt(fs * 2)
+    p, f = 1.0 / fac, fac
+    pp = p * p
+    pp2 = pp + pp                            # zp1**2 = [pp, 2pp, pp]; zm1**2 = [f², -2f², f²]
+    ff = f * f
+    cpf = (c * p) * f                        # c zp1 zm1 = [-cpf, 0, cpf]
+    d0 = (w2 * pp + -cpf) + ff
+    d1 = (w2 * pp2 + 0.0) + (-ff + -ff)
+    d2 = (w2 * pp + cpf) + ff
+    b = np.array([w2 * pp, w2 * pp2, w2 * pp]) / d2
+    if np.any(np.abs(b) <= 1e-14) or not math.isfinite(d2) or d2 == 0.0:
+        return signal.bilinear([w2], [1.0, c, w2], fs=fs)
+    return b, np.array([d2, d1, d0]) / d2
+
+
 @functools.lru_cache(maxsize=64)
 def _string_design(f_s: float, zeta_s: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The string mode's digital filter (b, a) and its unit step state ``lfilter_zi(b, a)``.
 
     Kept for the last few (f_s, ζ_s, dt): a fit's Jacobian varies one parameter at a time, so
-    most residual calls ask for a design already made, and scipy's ``bilinear`` costs ~2 ms a
-    call, a third of the drop calibration's time (issue 20). The same arrays as computing them
-    again (read-only)."""
+    most residual calls ask for a design already made (scipy's ``bilinear`` cost ~0.7-2 ms a call,
+    a third of the drop calibration's time before :func:`bilinear_mode`; issue 20). The same
+    arrays as computing them again (read-only)."""
     w = 2.0 * math.pi * f_s
-    b, a = signal.bilinear([w * w], [1.0, 2.0 * zeta_s * w, w * w], fs=1.0 / dt)
+    b, a = bilinear_mode(w * w, 2.0 * zeta_s * w, 1.0 / dt)
     zi = signal.lfilter_zi(b, a)
     for arr in (b, a, zi):
         arr.setflags(write=False)

@@ -135,3 +135,21 @@ def test_pulse_detector_finds_the_model_bottoms():
     # the tension peaks at the middle of the transition (DESIGN §2) to within the 1 kHz sampling
     # and the noise on a flat top
     assert np.max(np.abs(found - truth)) < 3e-3
+
+
+def test_the_string_modes_bilinear_transform_is_scipys_bit_for_bit():
+    """bilinear_mode (the drop fit's string filter design, without numpy Polynomials) equals
+    scipy.signal.bilinear exactly on 3000 random modes: f_s 1-300 Hz, ζ_s 0 (a fifth of them) to
+    2, steps 0.1-2 ms and the model's 0.25, 0.5, 1 ms."""
+    from scipy import signal
+
+    from yoyo.observer.identify.problem import bilinear_mode
+
+    rng = np.random.default_rng(7)
+    for _ in range(3000):
+        w = 2.0 * math.pi * math.exp(rng.uniform(0.0, math.log(300.0)))
+        zeta = 0.0 if rng.random() < 0.2 else rng.uniform(0.0, 2.0)
+        dt = float(rng.choice([2.5e-4, 5e-4, 1e-3, rng.uniform(1e-4, 2e-3)]))
+        b, a = signal.bilinear([w * w], [1.0, 2.0 * zeta * w, w * w], fs=1.0 / dt)
+        b2, a2 = bilinear_mode(w * w, 2.0 * zeta * w, 1.0 / dt)
+        assert np.array_equal(b, b2) and np.array_equal(a, a2)
