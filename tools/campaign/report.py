@@ -33,6 +33,8 @@ __all__ = ["write_report", "first_order_index", "bin_edges", "wilson"]
 MAX_BINS = 8
 #: Bins per axis of the heatmap.
 HEAT_BINS = 5
+#: An ok run (a success: the trick held) whose rms θ̇ error is above this lost its observer [-].
+OK_OBSERVER_LOST_RMS = 1.0
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
@@ -355,10 +357,6 @@ def write_report(store, out: str | os.PathLike, worst: int = 10, only: dict[str,
             "sensitivity": sens, "worst": worst_rows, "failed": failed}
 
 
-#: an ok run whose rms relative θ̇ error exceeds this had its observer lost [-] (reported apart)
-OBSERVER_LOST_RMS = 1.0
-
-
 def _outcomes(t: dict) -> dict:
     """Per scenario: ``status``, ``finished`` (ok, lost or plant-error), ``success`` (ok),
     ``err``, ``bias`` (rms and mean relative θ̇ error, NaN when none) and ``has_err``; the run
@@ -381,8 +379,7 @@ def _outcomes(t: dict) -> dict:
         if fin and not ok:
             cls = r.get("loss_class") or "unclassified"
             losses[cls] = losses.get(cls, 0) + 1
-    # ok (the yo-yo kept going) with the virtual yo-yo far from the real one: success counts them
-    lost_ok = [r["id"] for r, ok, e in zip(rows, success, err) if ok and e > OBSERVER_LOST_RMS]
+    lost_ok = [r["id"] for r, ok, e in zip(rows, success, err) if ok and e > OK_OBSERVER_LOST_RMS]
     summary = {**counts, "finished": n, "success_rate": k / n if n else None, "losses": losses,
                "ok_observer_lost": lost_ok, "success_rate_ci95": list(rate_ci),
                "error_rms_percentiles": ({p: float(np.percentile(err[has_err], p))
@@ -495,9 +492,8 @@ def _print_summary(meta: dict, summary: dict, sens: list[dict]) -> None:
         print(f"  rms θ̇ error: median {p[50]:.2%}, 90th percentile {p[90]:.2%}, max {p[100]:.2%}")
     if summary.get("losses"):
         print("  not ok: " + _losses_text(summary["losses"]))
-    if summary.get("ok_observer_lost"):
-        print(f"  ok with the observer lost (rms θ̇ error > {OBSERVER_LOST_RMS:.0%}, counted as success): "
-              f"{len(summary['ok_observer_lost'])}")
+    if lost := summary.get("ok_observer_lost"):
+        print(f"  ok with the observer lost (rms θ̇ error > {OK_OBSERVER_LOST_RMS:.0%}): {len(lost)}")
     w = max([len(s["factor"]) for s in sens] + [6])
     print(f"  {'factor':<{w}}  {'S_success':>9}  {'S_error':>8}  {'ρ_success':>9}  {'ρ_error':>8}")
     for s in sens:
@@ -538,11 +534,9 @@ def _md_outcome(meta: dict, directory: str, summary: dict) -> list[str]:
     if summary.get("losses"):
         L += ["Why the runs that were not ok ended (`loss_class`, the rules of "
               "`yoyo.tools.campaign.metrics.loss_class`): " + _losses_text(summary["losses"]) + ".", ""]
-    if summary.get("ok_observer_lost"):
-        ids = ", ".join(f"`{i[:8]}`" for i in summary["ok_observer_lost"])
-        L += [f"Counted as success but with the observer lost (rms θ̇ error > {OBSERVER_LOST_RMS:.0%}: "
-              f"the yo-yo kept going, the virtual one did not follow): "
-              f"{len(summary['ok_observer_lost'])} ({ids}).", ""]
+    if lost := summary.get("ok_observer_lost"):
+        L += [f"Ok (a success) with the observer lost (rms θ̇ error > {OK_OBSERVER_LOST_RMS:.0%}): "
+              f"{len(lost)} (" + ", ".join(f"`{k[:8]}`" for k in lost) + ").", ""]
     return L
 
 
