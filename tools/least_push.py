@@ -81,8 +81,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     with store:
         base = store.meta().get("base", {})
-        plans = {r["id"]: store.scenario(r["id"]) for r in store.rows()}
         rows = store.rows()
+        plans = {r["id"]: store.scenario(r["id"]) for r in rows}
     cfg0 = load_config(None, [f"{k}={json.dumps(v)}" for k, v in base.items()])
     limit = cfg0.control.max_force
     print(f"{'idx':>4} {'F_min 1st':>9} {'2nd':>6} {'theta_dot':>9}  status")

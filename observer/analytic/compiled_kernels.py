@@ -609,31 +609,31 @@ def run_zoh(P, x, t0, tick, u_seq, dt):
 @_jit_nogil
 def run_replay(P, x, t, t_ends, us, t_edge, partition, dt):
     """The ILO's replay after a correction in one call: x (array, in place) to t_ends[i] with
-    us[i] held, for each i, exactly as the propagator advances one tick at a time (each tick cut
-    at the Φ piece edges, every ``partition`` from ``t_edge``; each cut one run_tick, k
-    recomputed at its start). Returns (log, t_edge, status): rows [kind, t, a1, a2, x] in the
+    us[i] held, for each i, exactly as the propagator advances one tick at a time: each tick cut
+    at the Φ piece edges (every ``partition`` from ``t_edge``), each cut the run_tick calls of
+    FastModel.advance_unchecked. Returns (log, t_edge, status): rows [kind, t, a1, a2, x] in the
     order the propagator meets them (the events, EV_EDGE at a piece edge, EV_TICK at a tick's
     end); status != ST_OK: a stop event ended the replay there (the caller replays in Python)."""
     log = np.empty((64, EV_WIDTH))
+    ev = np.empty((32, EV_WIDTH))            # run_tick's buffer, as FastModel's
     rs = np.empty(3)
     n = 0
-    xt = _tup(x)
     for i in range(t_ends.shape[0]):
         t_next, u = t_ends[i], us[i]
         while t < t_next - 1e-12:
             t_stop = min(t_next, t_edge)
-            kt = _f_call(P, xt, -1, u)[0]
-            rs[0], rs[1], rs[2] = -np.inf, np.nan, -1.0
-            _, xt, kt, n, _, status, log, _ = _run(P, xt, kt, t, t_stop, dt, u, log, n, log, 0, rs,
-                                                   False, True)
-            _store(x, xt)
+            t_run, status = t, ST_FULL
+            while status == ST_FULL:         # a full event buffer: taken, and run_tick goes on
+                t_run, nev, status = run_tick(P, x, t_run, t_stop, dt, u, ev, rs)
+                for k in range(nev):
+                    log, n = _push(log, n, ev[k, 0], ev[k, 1], ev[k, 2], ev[k, 3], ev[k, 4:])
             if status != ST_OK:
                 return log[:n], t_edge, status
             t = t_stop
             if t >= t_edge - 1e-12:
-                log, n = _push(log, n, EV_EDGE, t, 0.0, 0.0, xt)
+                log, n = _push(log, n, EV_EDGE, t, 0.0, 0.0, x)
                 t_edge = t + partition
-        log, n = _push(log, n, EV_TICK, t, 0.0, 0.0, xt)
+        log, n = _push(log, n, EV_TICK, t, 0.0, 0.0, x)
     return log[:n], t_edge, ST_OK
 
 

@@ -214,18 +214,22 @@ class Propagator:
                 continue
             self.t = t_stop
             if self.t >= self.t_edge - 1e-12:
-                self._close_piece(self.t)
-                self.A_node = self._defer_jacobian(self.x)
-                self.t_edge = self.t + self.partition
+                self._next_piece(self.t, self.x)
         return out
+
+    def _next_piece(self, t: float, x: np.ndarray) -> None:
+        """A piece edge reached at (t, x): close the piece, linearise at x, set the next edge."""
+        self._close_piece(t)
+        self.A_node = self._defer_jacobian(x)
+        self.t_edge = t + self.partition
 
     def advance_ticks(self, t_ends: list[float], us: list[float], on_tick) -> None:
         """:meth:`advance` to ``t_ends[i]`` with ``u = us[i]`` for each i in turn; after each but
-        the last, ``on_tick(i, t, x, us[i + 1])`` with the time and state reached (x a fresh
-        array), which must hold that next input (set :attr:`u`). The same values, factors and
-        order as those calls one by one (``tests/observer/test_propagator.py``), with the RK4
-        steps of all of them in one compiled call: the ILO's replay of the ~70 ticks since a
-        late-detected bottom (issue 20)."""
+        the last, ``on_tick(t, x, us[i + 1])`` with the time and state reached (x an array the
+        caller may keep, not to be written), which must hold that next input (set :attr:`u`).
+        The same values, factors and order as those calls one by one
+        (``tests/observer/test_propagator.py``), with the RK4 steps of all of them in one
+        compiled call: the ILO's replay of the ~70 ticks since a late-detected bottom (issue 20)."""
         fast = self.fast
         log = fast.replay_unchecked(self.x.copy(), self.t, np.array(t_ends), np.array(us),
                                     self.t_edge, self.partition, fast.dt)
@@ -234,7 +238,7 @@ class Propagator:
             for i, t in enumerate(t_ends):
                 self.advance(t)
                 if i < last:
-                    on_tick(i, self.t, self.x.copy(), us[i + 1])
+                    on_tick(self.t, self.x.copy(), us[i + 1])
             return
         i = 0
         xs = log[:, 4:]
@@ -242,13 +246,11 @@ class Propagator:
         for j, kind in enumerate(log[:, 0].tolist()):
             if kind == kn.EV_TICK:
                 if i < last:
-                    on_tick(i, times[j], xs[j], us[i + 1])
+                    on_tick(times[j], xs[j], us[i + 1])
                 i += 1
             elif kind == kn.EV_EDGE:
-                t = self.t = times[j]
-                self._close_piece(t)
-                self.A_node = self._defer(self._jacobian_of, xs[j].copy(), self.u, fast.friction)
-                self.t_edge = t + self.partition
+                self.t = times[j]
+                self._next_piece(self.t, xs[j])
             elif kind == kn.EV_SWITCH:
                 self._switch(fast.event(log[j]))
         self.t = float(log[-1, 1])

@@ -238,14 +238,13 @@ class ImpulsiveLuenbergerObserver:
     def _apply(self, u: float) -> None:
         """Record the current tick and hold input u from now on."""
         p = self.prop
-        # Φ and A are replaced, never modified in place, by the propagator: references suffice
-        self.history.append(_Tick(p.t, p.x.copy(), u, p.Phi_node, p.A_node, p.t_piece, p.t_edge, self._seg))
-        p.u = u
+        self._record(p.t, p.x.copy(), u)
 
-    def _replayed(self, i: int, t: float, x: np.ndarray, u: float) -> None:
-        """A tick of the replay reached (t, x; x a view the history may keep): record it, then
-        hold u (:meth:`_apply` for a replayed tick)."""
+    def _record(self, t: float, x: np.ndarray, u: float) -> None:
+        """Record the tick at (t, x) (x kept as it is) and hold u from now on; the replay's
+        ticks come here directly (:meth:`Propagator.advance_ticks`)."""
         p = self.prop
+        # Φ and A are replaced, never modified in place, by the propagator: references suffice
         self.history.append(_Tick(t, x, u, p.Phi_node, p.A_node, p.t_piece, p.t_edge, self._seg))
         p.u = u
 
@@ -265,6 +264,11 @@ class ImpulsiveLuenbergerObserver:
     def reinitialise(self, x) -> None:
         """Set the virtual state (e.g. the initial guess) and restart Φ."""
         self.prop.x[:] = x
+        self._restart()
+
+    def _restart(self) -> None:
+        """Φ = I from now; the gains placed for the last interval's Φ go (they stay right, a gain
+        being a function of Φ alone, but are not asked for again: this bounds them)."""
         self.prop.restart()
         self._gains.clear()
 
@@ -352,7 +356,7 @@ class ImpulsiveLuenbergerObserver:
         self.updates.append(upd)
         # the ticks since t_event, with their inputs (one compiled call for their RK4 steps)
         self.prop.advance_ticks([tick.t for tick in replay] + [t_now],
-                                [self.prop.u] + [tick.u for tick in replay], self._replayed)
+                                [self.prop.u] + [tick.u for tick in replay], self._record)
         return upd
 
     def _output(self, zb: np.ndarray, theta_measured: float | None, peak_tension: float | None,
@@ -450,8 +454,7 @@ class ImpulsiveLuenbergerObserver:
         self._tracking = upd.status == "corrected"
         self._doubted = 0
         self._seg += 1
-        self.prop.restart()
-        self._gains.clear()                     # a new interval: the gains placed ahead are void
+        self._restart()
 
     # -- the gap handling, as the tests and tools see it ------------------------------------------
 

@@ -54,9 +54,9 @@ def _lapack(f, *args):
 
 
 def _qr_full(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(Q, the packed R) of a real M x N matrix with M >= N: :func:`scipy.linalg.qr`
+    """(Q, LAPACK's packed QR) of a real M x N matrix with M >= N: :func:`scipy.linalg.qr`
     (``mode='full'``), its LAPACK calls without its wrapper (~40 µs a call here, for a 2 x 1
-    matrix). R is above the diagonal of the second (``np.triu`` of it is scipy's R)."""
+    matrix). scipy's R is the packed matrix's upper triangle."""
     M, N = a.shape
     qr, tau = _lapack(_GEQRF, a)
     qqr = np.empty((M, M))
@@ -72,7 +72,7 @@ def place_one_output(A: np.ndarray, B: np.ndarray, poles: np.ndarray) -> np.ndar
     n = A.shape[0]
     poles = np.sort(poles)                   # scipy's _order_complex_poles for real poles
     u, qr = _qr_full(B)
-    u0, u1, z = u[:, :1], u[:, 1:], np.triu(qr[:1, :])
+    u0, u1, z = u[:, :1], u[:, 1:], qr[:1, :]         # R's first row (scipy's z)
     eye = np.eye(n)
     columns = []
     for j in range(n):

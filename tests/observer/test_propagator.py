@@ -101,7 +101,7 @@ def _one_by_one(prop, t_ends, us, seen):
 
 
 def _in_one_call(prop, t_ends, us, seen):
-    def on_tick(i, t, x, u):
+    def on_tick(t, x, u):
         seen.append((t, x.copy(), prop.Phi_node, prop.t_piece, prop.t_edge))
         prop.u = u
 
