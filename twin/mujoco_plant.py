@@ -14,8 +14,10 @@ its momentum so that the total mechanical energy is continuous, as the analytic 
 ``model.switch=smooth`` does.
 
 Stepping is event driven: between events (phase boundaries, the bottom, θ̇ = 0) the plant
-advances several steps per call of ``mj_step(m, d, nstep)``, and steps singly only when θ is
-within reach of an event angle, so the per-step Python cost stays small.
+advances several steps per batch, and steps singly only when θ is within reach of an event
+angle. The batches run compiled, MuJoCo's C ``mj_step`` called from numba
+(:mod:`yoyo.twin.compiled_step`), and come back to Python only for the event logic;
+:meth:`MujocoPlant.step_python` is the same loop in Python, its twin and fallback.
 
 After every :meth:`MujocoPlant.step` the MuJoCo warning counters (``data.warning``) are compared
 with their state before it, as dm_control's ``check_invalid_state()`` does; a new warning raises
@@ -36,7 +38,9 @@ import numpy as np
 from yoyo.config import Config
 from yoyo.observer.analytic.dynamics import Phase, Spool
 from yoyo.observer.analytic.events import EventRecorder
+from yoyo.twin import compiled_step
 from yoyo.twin.base import PlantError, Reading, servo_feedforward
+from yoyo.twin.compiled_step import steps_clear_of_events
 from yoyo.twin.mjcf import PHASE_EQUALITIES, build_model, spool_coefficients
 from yoyo.twin.sensor import ForceSensor
 
@@ -75,34 +79,6 @@ def _route_warnings() -> None:
     if not _handler_installed:
         mujoco.set_mju_user_warning(_keep_warning_text)
         _handler_installed = True
-
-
-def _steps_clear_of_events(th0: float, thd0: float, ev: tuple[float, float, float], remaining: int,
-                           dt: float, c: float) -> int:
-    """How many of the ``remaining`` steps of ``dt`` [s] may go in one ``mj_step`` call from θ0
-    [rad] at θ̇0 [rad/s] without reaching an event angle of ``ev`` (at least 1).
-
-    Half the distance to the next event angle ahead at the current rate, and the distance
-    reachable from rest at 1/c rad/s^2 (:func:`spin_acceleration_bound`: c = 0.01 s²/rad, 100
-    rad/s², for TABLE II's yo-yo); with no event angle ahead, θ̇ may still reverse (an apex) and
-    bring one back: the time to stop at 1/c plus the time to come back to the nearest event angle
-    (the first alone bounds it when it is longer than what is left to step)."""
-    e0, e1, e2 = ev
-    if thd0 >= 0.0:
-        dist = e0 - th0 if th0 < e0 else (e1 - th0 if th0 < e1 else (e2 - th0 if th0 < e2 else -1.0))
-    else:
-        dist = th0 - e2 if th0 > e2 else (th0 - e1 if th0 > e1 else (th0 - e0 if th0 > e0 else -1.0))
-    if dist < 0.0:
-        stop = (thd0 if thd0 > 0.0 else -thd0) * c
-        if stop >= remaining * dt:
-            return remaining
-        back = min(abs(th0 - e0), abs(th0 - e1), abs(th0 - e2))
-        k = int((stop + math.sqrt(back * c)) / dt)
-    else:
-        a = 0.5 * dist / (abs(thd0) * dt + 1e-300)
-        b = math.sqrt(dist * c) / dt
-        k = int(a if a < b else b)
-    return 1 if k < 1 else (remaining if k > remaining else k)
 
 
 class MujocoPlant:
@@ -174,6 +150,10 @@ class MujocoPlant:
         #: :class:`yoyo.twin.diagnostics.energy_budget.WobbleAudit` books the remap's energy jump with it
         self.switch_hook = None
         self.sensor = ForceSensor(cfg)
+        # the compiled loop's buffers (MjData's addresses stay valid for its lifetime)
+        self._ia, self._fa = compiled_step.kernel_buffers(m, self.data, (
+            self._q_spin, self._q_pivot, self._v_spin, self._v_pivot, self._q_lever, self._u_fric,
+            self._v_twist or 0, -1 if self._q_tilt is None else self._q_tilt))
         self.reset()
 
     # -- state ----------------------------------------------------------------------------------
@@ -320,6 +300,7 @@ class MujocoPlant:
         """The spin friction e [N s/rad] from now (the friction actuator's velocity gain)."""
         self._e = float(e)
         self.model.actuator_gainprm[self._u_fric, 2] = -self._e
+        self._sync_kernel()
 
     def set_coulomb_friction(self, torque: float) -> None:
         """The axle's Coulomb friction [N m] from now (the θ tendon's ``frictionloss``)."""
@@ -347,6 +328,12 @@ class MujocoPlant:
         self._events = (sp.theta_b, sp.theta_bottom, sp.theta_left)
         self._step_c = 1.0 / spin_acceleration_bound(y)
         self._yoyo = y
+        self._sync_kernel()
+
+    def _sync_kernel(self) -> None:
+        """The compiled loop's parameters: the event angles, the step bound, the twist coupling."""
+        twist = self._twist_coupling * self._e if self._twist_coupling else 0.0
+        self._fa[:compiled_step.F_OUT] = (self._dt, self._step_c, *self._events, twist, TILT_LIMIT)
 
     def _apply_string_length(self) -> None:
         th, thd, tb = self.theta(), self.theta_dot(), self.theta_b
@@ -366,50 +353,73 @@ class MujocoPlant:
         return self._dt
 
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` timesteps, switching phases and recording bottoms and apexes."""
-        m, d = self.model, self.data
-        q, v = self._qpos, self._qvel
-        qs, qp, vs, vp = self._q_spin, self._q_pivot, self._v_spin, self._v_pivot
-        dt = self._dt
-        ev, c = self._events, self._step_c
-        ctrl, u_fric, q_lever = self._ctrl, self._u_fric, self._q_lever
-        twist = self._twist_coupling * self._e if self._twist_coupling else 0.0
-        qfrc = self.data.qfrc_applied
-        v_twist = self._v_twist if twist else 0
-        events = self.events
-        s_force = self._s_force + 2
-        t_start = d.time
+        """Advance ``n`` timesteps, switching phases and recording bottoms and apexes.
+
+        The batches of steps clear of events run compiled (:mod:`yoyo.twin.compiled_step`); the
+        event logic after a batch that needs it is :meth:`_after_batch`, in Python. The same
+        operations as :meth:`step_python`, in the same order."""
+        if not compiled_step.AVAILABLE:
+            return self.step_python(n)
+        ia, fa, batches = self._ia, self._fa, compiled_step.step_batches
+        t_start = self.data.time
         remaining = n
-        while remaining > 0:
-            th0 = q.item(qs) + q.item(qp)          # .item(): Python floats, cheaper arithmetic
-            thd0 = v.item(vs) + v.item(vp)
-            k = _steps_clear_of_events(th0, thd0, ev, remaining, dt, c)
-            lever = q.item(q_lever)
-            ctrl[u_fric] = lever                 # spin friction -e R(θ) θ̇: ctrl = R
-            if twist:
-                qfrc[v_twist] = twist * lever * thd0
-            mujoco.mj_step(m, d, k)
-            remaining -= k
-            th1 = q.item(qs) + q.item(qp)
-            thd1 = v.item(vs) + v.item(vp)
-            if self._phase == 1:
-                events.transition_tension(self._sensordata.item(s_force))
-            lo, hi = (th0, th1) if th0 < th1 else (th1, th0)
-            if lo < ev[2] and hi >= ev[0]:      # near or in the transition: check each event angle
-                self._events_between(th0, th1, thd0, thd1, k)
-            if (thd0 > 0.0) != (thd1 > 0.0) and thd0 != 0.0:
-                s = thd0 / (thd0 - thd1)
-                t = d.time - k * dt * (1.0 - s)
-                self._apex(t)
-                ev, c = self._events, self._step_c      # a string length change moves them
+        while True:
+            remaining = batches(ia, fa, remaining, self._phase == 1)
+            if remaining < 0:
+                break
+            o = fa.tolist()[compiled_step.F_OUT:]
+            self._after_batch(o[0], o[1], o[2], o[3], int(o[4]))
+        if remaining != compiled_step.DONE:
+            self._check(t_start, n)
+
+    def _after_batch(self, th0: float, th1: float, thd0: float, thd1: float, k: int) -> None:
+        """After ``k`` steps from (θ0, θ̇0) to (θ1, θ̇1): the transition's tension, the bottom and
+        phase switches crossed, an apex."""
+        if self._phase == 1:
+            self.events.transition_tension(self._sensordata.item(self._s_force + 2))
+        ev = self._events
+        lo, hi = (th0, th1) if th0 < th1 else (th1, th0)
+        if lo < ev[2] and hi >= ev[0]:      # near or in the transition: check each event angle
+            self._events_between(th0, th1, thd0, thd1, k)
+        if (thd0 > 0.0) != (thd1 > 0.0) and thd0 != 0.0:
+            s = thd0 / (thd0 - thd1)
+            self._apex(self.data.time - k * self._dt * (1.0 - s))
+
+    def _check(self, t_start: float, n: int) -> None:
+        """A new MuJoCo warning or a spin axis tilted over raises :class:`PlantError`."""
         w = self._warning_number
         if w.tobytes() != self._no_warning:      # ~4x cheaper than w.any() per call
             self._raise_warning(w, t_start, n)
         q_tilt = self._q_tilt
-        if q_tilt is not None and not -TILT_LIMIT <= q.item(q_tilt) <= TILT_LIMIT:
+        if q_tilt is not None and not -TILT_LIMIT <= self._qpos.item(q_tilt) <= TILT_LIMIT:
             from yoyo.twin.diagnostics.stability import describe_invalid_tilt
 
-            raise PlantError(describe_invalid_tilt(q.item(self._q_tilt), TILT_LIMIT, d.time, dt))
+            raise PlantError(describe_invalid_tilt(self._qpos.item(q_tilt), TILT_LIMIT, self.data.time,
+                                                   self._dt))
+
+    def step_python(self, n: int = 1) -> None:
+        """:meth:`step` in Python with the binding's ``mj_step``: the compiled loop's twin."""
+        m, d = self.model, self.data
+        q, v = self._qpos, self._qvel
+        qs, qp, vs, vp = self._q_spin, self._q_pivot, self._v_spin, self._v_pivot
+        dt, ctrl, u_fric, q_lever = self._dt, self._ctrl, self._u_fric, self._q_lever
+        twist = self._twist_coupling * self._e if self._twist_coupling else 0.0
+        qfrc = self.data.qfrc_applied
+        t_start = d.time
+        remaining = n
+        while remaining > 0:
+            ev = self._events                    # a string length change at an apex moves them
+            th0 = q.item(qs) + q.item(qp)
+            thd0 = v.item(vs) + v.item(vp)
+            k = steps_clear_of_events(th0, thd0, ev[0], ev[1], ev[2], remaining, dt, self._step_c)
+            lever = q.item(q_lever)
+            ctrl[u_fric] = lever                 # spin friction -e R(θ) θ̇: ctrl = R
+            if twist:
+                qfrc[self._v_twist] = twist * lever * thd0
+            mujoco.mj_step(m, d, k)
+            remaining -= k
+            self._after_batch(th0, q.item(qs) + q.item(qp), thd0, v.item(vs) + v.item(vp), k)
+        self._check(t_start, n)
 
     def _events_between(self, th0, th1, thd0, thd1, k) -> None:
         """The bottom and phase switches crossed by the last ``k`` steps (θ0 -> θ1)."""

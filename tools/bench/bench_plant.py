@@ -4,8 +4,9 @@
 the 1 kHz control tick, phase switching, event recording and one sensor read per tick) relative
 to a bare Python loop of ``mujoco.mj_step(m, d)`` on the same compiled model for the same
 simulated time (bare_time / twin_time; 1 means no overhead). The bare loop does not switch
-phases, so it is run on a copy of the twin's model from the same state (its physics goes wrong
-after the first boundary, which does not change its cost).
+phases, so it is run on a copy of the twin's data from the same state (``mj_copyData``: positions,
+velocities, constraints and controls; its physics goes wrong after the first boundary, which
+does not change its cost).
 """
 
 from __future__ import annotations
@@ -43,10 +44,9 @@ def bench_plant(cfg: Config, repeat: int = 3, duration: float = 5.0) -> dict:
 
         def bare_loop(m=m, d=d, n=n_tick * n_ticks, plant=plant):
             plant.reset()
-            d.qpos[:] = plant.data.qpos
-            d.qvel[:] = plant.data.qvel
-            d.eq_active[:] = plant.data.eq_active
-            d.time = 0.0
+            # the whole state, controls included: with the spin friction's control (its lever
+            # arm) left at 0 the same steps cost ~8% less (measured), not the same solver work
+            mujoco.mj_copyData(d, m, plant.data)
             step = mujoco.mj_step
             for _ in range(n):
                 step(m, d)
