@@ -177,6 +177,13 @@ class FastModel:
         kn.accel(self.P, _state(x), -1 if phase is None else int(phase), float(u_y), out)
         return out
 
+    def switch_velocity(self, x, theta_new: float) -> np.ndarray:
+        """The state after the reset at a phase boundary (:meth:`YoyoModel.switch_velocity`):
+        x just before it, θ set to ``theta_new`` just after."""
+        out = np.empty(8)
+        kn._switch_velocity(self.P, _state(x), float(theta_new), out)
+        return out
+
     @property
     def friction(self) -> float:
         """The spin friction e the kernels use [N s/rad] (settable: an adaptive observer's

@@ -69,15 +69,27 @@ def flow_jacobian(model: YoyoModel, t: float, x, phase: Phase | None = None) -> 
     return A
 
 
-def _reset(model: YoyoModel, t: float, x, boundary: float, direction: float) -> list[float]:
+def _at_boundary(x, boundary: float, direction: float) -> list[float]:
+    """x with θ just before the boundary (the reset takes it just after)."""
     xb = list(x)
     xb[0] = boundary - direction * 1e-12
-    return model.switch_velocity(t, xb, boundary + direction * 1e-12)
+    return xb
 
 
 def saltation(model: YoyoModel, t: float, x_minus, boundary: float, direction: float,
-              before: Phase, after: Phase) -> np.ndarray:
-    """Saltation matrix S of the switch at θ = ``boundary`` crossed in ``direction`` (±1)."""
+              before: Phase, after: Phase, reset=None, field=None) -> np.ndarray:
+    """Saltation matrix S of the switch at θ = ``boundary`` crossed in ``direction`` (±1).
+
+    ``reset(x)`` (the state after the switch from the 8-vector x just before it) and
+    ``field(x, phase)`` (dx/dt) are the Python model's by default; the observer's propagator
+    passes its compiled model's, which give the same floats (``tests/observer/test_propagator.py``)
+    at ~1/20 of the cost."""
+    if reset is None:
+        def reset(x):
+            return model.switch_velocity(t, x, boundary + direction * 1e-12)
+    if field is None:
+        def field(x, phase):
+            return derivative(model, t, x, phase)[0]
     idx = state_indices(model)
     z = reduce(model, x_minus)
     n = len(idx)
@@ -87,13 +99,13 @@ def saltation(model: YoyoModel, t: float, x_minus, boundary: float, direction: f
         zp, zm = z.copy(), z.copy()
         zp[j] += h[j]
         zm[j] -= h[j]
-        rp = reduce(model, _reset(model, t, expand(model, zp, x_minus), boundary, direction))
-        rm = reduce(model, _reset(model, t, expand(model, zm, x_minus), boundary, direction))
+        rp = reduce(model, reset(_at_boundary(expand(model, zp, x_minus), boundary, direction)))
+        rm = reduce(model, reset(_at_boundary(expand(model, zm, x_minus), boundary, direction)))
         DR[:, j] = (rp - rm) / (2 * h[j])
         DR[0, j] = 0.0
-    x_plus = _reset(model, t, x_minus, boundary, direction)
-    f_minus = np.array([derivative(model, t, x_minus, before)[0][i] for i in idx])
-    f_plus = np.array([derivative(model, t, x_plus, after)[0][i] for i in idx])
+    x_plus = reset(_at_boundary(x_minus, boundary, direction))
+    f_minus = np.array([field(x_minus, before)[i] for i in idx])
+    f_plus = np.array([field(x_plus, after)[i] for i in idx])
     grad = np.zeros(n)
     grad[0] = 1.0
     return DR + np.outer(f_plus - DR @ f_minus, grad) / (grad @ f_minus)

@@ -272,17 +272,23 @@ class Propagator:
 
     def _saltation_times(self, t: float, x_plus: list, boundary: float, direction: float, before: Phase,
                          after: Phase, u: float, Phi: np.ndarray) -> np.ndarray:
-        """S Φ for the switch at (t, x⁺) crossed with the input u held."""
-        model = self.model
-        u_now, model.u_y = model.u_y, u
+        """S Φ for the switch at (t, x⁺) crossed with the input u held.
+
+        On the compiled model, with the Python model's own friction (the one S was always made
+        with: an on-line estimate changes only the compiled model's), which gives the floats of
+        the Python model's reset and vector field at ~1/20 of the cost."""
+        fast = self.fast
+        e_now, fast.friction = fast.friction, self.e0
         try:
             # the state just before the reset: the reset is undone by resetting back across
             x_back = list(x_plus)
             x_back[0] = boundary + direction * 1e-12
-            x_minus = model.switch_velocity(t, x_back, boundary - direction * 1e-12)
-            S = saltation(model, t, x_minus, boundary, direction, before, after)
+            x_minus = fast.switch_velocity(x_back, boundary - direction * 1e-12).tolist()
+            S = saltation(self.model, t, x_minus, boundary, direction, before, after,
+                          reset=lambda x: fast.switch_velocity(x, boundary + direction * 1e-12).tolist(),
+                          field=lambda x, phase: fast.deriv(x, u, phase).tolist())
         finally:
-            model.u_y = u_now
+            fast.friction = e_now
         if self.friction_state:          # the reset does not depend on e: S_aug = diag(S, 1)
             S = np.block([[S, np.zeros((S.shape[0], 1))], [np.zeros((1, S.shape[0])), np.ones((1, 1))]])
         return S @ Phi

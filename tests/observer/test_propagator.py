@@ -143,3 +143,51 @@ def test_the_replay_in_one_call_is_bit_identical_to_tick_by_tick(theta_s, start)
     for ra, rb in zip(sa, sb):
         assert ra[0] == rb[0] and np.array_equal(ra[1], rb[1]) and ra[3:] == rb[3:]
         assert np.array_equal(ra[2].get(), rb[2].get())
+
+
+@pytest.mark.parametrize("overrides", [
+    ["model.theta_s=held", "hand.mode=force"],
+    ["model.theta_s=held", "hand.mode=fixed", "model.switch=continuous"],
+    ["model.theta_s=transition", "hand.mode=force"],
+])
+def test_the_saltation_on_the_compiled_model_is_the_python_models(overrides):
+    """The propagator's saltation matrices (the compiled model's reset and vector field, the
+    Python model's friction) equal :func:`linearize.saltation` on the Python model, float for
+    float, at every switch of a 3 s propagation, and at perturbed states beside them (the
+    finite-difference columns' inputs are the reset's at other velocities)."""
+    from yoyo.observer.analytic.linearize import saltation
+
+    cfg = load_config(overrides=overrides)
+    m = YoyoModel(cfg.model_params, cfg.model, cfg.hand)
+    x0 = flow_map(m, m.initial_state(), 0.0, 0.3, dt=5e-4)
+    prop = Propagator(m, partition=0.05, x0=x0, t0=0.3)
+    prop.u = 0.3
+    prop.fast.friction = 1.3 * m.params.e          # an on-line estimate: S keeps the model's own
+    calls = []
+    real = prop._saltation_times
+
+    def spy(t, x_plus, boundary, direction, before, after, u, Phi):
+        calls.append((t, list(x_plus), boundary, direction, before, after, u))
+        return real(t, x_plus, boundary, direction, before, after, u, Phi)
+
+    prop._saltation_times = spy
+    t = 0.3
+    for _ in range(3000):
+        t = round(t + 1e-3, 12)
+        prop.advance(t)
+        prop.drain()
+    assert np.all(np.isfinite(prop.Phi))            # every deferred factor computed
+    assert len(calls) >= 4
+    rng = np.random.default_rng(1)
+    for t, x_plus, boundary, direction, before, after, u in calls:
+        for scale in (0.0, 1e-4):
+            x = np.array(x_plus)
+            x[4:] *= 1.0 + scale * rng.standard_normal(4)
+            m.u_y = u
+            x_back = list(x)
+            x_back[0] = boundary + direction * 1e-12
+            x_minus = m.switch_velocity(t, x_back, boundary - direction * 1e-12)
+            S_py = saltation(m, t, x_minus, boundary, direction, before, after)
+            S_fast = real(t, list(x), boundary, direction, before, after, u, np.eye(len(S_py)))
+            assert np.array_equal(S_py, S_fast)
+    assert prop.fast.friction == 1.3 * m.params.e   # restored
