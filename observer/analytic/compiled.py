@@ -285,7 +285,8 @@ class FastModel:
 
 
 def simulate_fast(model: FastModel | YoyoModel, duration: float, *, x0=None, t0: float = 0.0,
-                  dt: float | None = None, u_y: float | None = None) -> Trajectory:
+                  dt: float | None = None, u_y: float | None = None,
+                  tension_only: bool = False) -> Trajectory:
     """The compiled counterpart of ``simulate(model, duration, method='rk4', dt=dt)``.
 
     Parameters
@@ -300,6 +301,9 @@ def simulate_fast(model: FastModel | YoyoModel, duration: float, *, x0=None, t0:
         Fixed step [s] (default: ``FastModel.dt``, 0.5 ms for a YoyoModel as in ``simulate``).
     u_y : float, optional
         Constant control pull [N] (force hand; default ``model.u_y`` of a YoyoModel, else 0).
+    tension_only : bool
+        Sample only ``t`` and ``tension`` (``x``, ``phase`` and ``centre`` are None; the events
+        are all there): the drop fit's force model, ~20% faster, the same values.
 
     Returns
     -------
@@ -315,7 +319,8 @@ def simulate_fast(model: FastModel | YoyoModel, duration: float, *, x0=None, t0:
         u = 0.0 if u_y is None else u_y
     x = np.array(ym.initial_state() if x0 is None else x0, dtype=float)
     n_hint = int(duration / dt) + 64
-    _, status, ev, tr = kn.run_simulate(P, x, float(t0), float(t0 + duration), float(dt), float(u), n_hint)
+    _, status, ev, tr = kn.run_simulate(P, x, float(t0), float(t0 + duration), float(dt), float(u), n_hint,
+                                        not tension_only)
     bottoms, apexes, switches = [], [], []
     for row in ev:
         kind = int(row[0])
@@ -330,6 +335,9 @@ def simulate_fast(model: FastModel | YoyoModel, duration: float, *, x0=None, t0:
                            "climb": None if math.isnan(row[3]) else float(row[3]), "theta": float(row[4]),
                            "side": Phase(int(kn.phase_index(P, row[4]))).name.lower()})
     st, reason = REASONS[int(status)]
+    if tension_only:
+        return Trajectory(t=tr[:, 0].copy(), x=None, phase=None, tension=tr[:, 1].copy(), centre=None,
+                          bottoms=bottoms, apexes=apexes, switches=switches, status=st, reason=reason)
     return Trajectory(t=tr[:, 0].copy(), x=tr[:, 1:9].copy(), phase=tr[:, 10].astype(int),
                       tension=tr[:, 9].copy(), centre=tr[:, 11:13].copy(), bottoms=bottoms,
                       apexes=apexes, switches=switches, status=st, reason=reason)

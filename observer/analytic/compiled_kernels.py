@@ -478,12 +478,13 @@ def _sample(P, tr, ntr, t, x, ten):
 
 
 @_jit
-def _run(P, xt, kt, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record, grow):
+def _run(P, xt, kt, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record, grow, full=True):
     """simulate._simulate_rk4 from (t, xt, kt = dx/dt at xt; 8-tuples) to t_end.
 
     Events go to ``ev`` (rows [kind, t, a1, a2, x]); with ``record`` every step is sampled into
-    ``tr`` and the recorder state ``rs`` = [running peak tension in the transition, centre height
-    at the last transition exit (NaN: none), row of the pending bottom (-1: none)] is kept as
+    ``tr`` (rows of :func:`_sample`, or without ``full`` only [t, tension]) and the recorder
+    state ``rs`` = [running peak tension in the transition, centre height at the last
+    transition exit (NaN: none), row of the pending bottom (-1: none)] is kept as
     simulate.EventRecorder does: a bottom row gets its peak tension (a2) when its transition ends.
     Without ``grow`` the event buffer is never reallocated: the run returns ST_FULL before a step
     that might overflow it (the caller drains it and continues; that changes no value).
@@ -558,7 +559,13 @@ def _run(P, xt, kt, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record, grow):
         t = t + h
         xt, kt = x1, k1n
         if record:
-            tr, ntr = _sample(P, tr, ntr, t, xt, ten)
+            if full:
+                tr, ntr = _sample(P, tr, ntr, t, xt, ten)
+            else:
+                tr = _grow(tr, ntr)
+                tr[ntr, 0] = t
+                tr[ntr, 1] = ten
+                ntr += 1
             if phase_index(P, xt[0]) == 1:
                 rs[0] = max(rs[0], ten)
         if xt[0] <= 0.0 and xt[4] <= 0.0:
@@ -638,18 +645,24 @@ def run_replay(P, x, t, t_ends, us, t_edge, partition, dt):
 
 
 @_jit
-def run_simulate(P, x, t, t_end, dt, u_y, n_hint):
-    """The whole run of simulate._simulate_rk4 with its recorder."""
+def run_simulate(P, x, t, t_end, dt, u_y, n_hint, full=True):
+    """The whole run of simulate._simulate_rk4 with its recorder; without ``full`` the samples
+    are only [t, tension] (the same values: the drop fit's force model needs no more)."""
     xt = _tup(x)
     kt, ten = _f_call(P, xt, -1, u_y)
-    tr = np.empty((n_hint, SAMPLE_WIDTH))
+    tr = np.empty((n_hint, SAMPLE_WIDTH if full else 2))
     ev = np.empty((64, EV_WIDTH))
-    tr, ntr = _sample(P, tr, 0, t, xt, ten)
+    if full:
+        tr, ntr = _sample(P, tr, 0, t, xt, ten)
+    else:
+        tr[0, 0] = t
+        tr[0, 1] = ten
+        ntr = 1
     rs = np.array([-np.inf, np.nan, -1.0])
     if phase_index(P, xt[0]) == 1:
         rs[0] = ten
     t, xt, kt, nev, ntr, status, ev, tr = _run(P, xt, kt, t, t_end, dt, u_y, ev, 0, tr, ntr, rs,
-                                               True, True)
+                                               True, True, full)
     _store(x, xt)
     pend = int(rs[2])
     if pend >= 0:                         # run ended inside a transition after the bottom

@@ -183,7 +183,8 @@ def analytic_model(problem: Problem, values: dict) -> YoyoModel:
     return YoyoModel(p, propagated(problem.model), replace(problem.hand, mode="fixed"))
 
 
-def simulate_release(problem: Problem, values: dict, duration: float | None = None):
+def simulate_release(problem: Problem, values: dict, duration: float | None = None,
+                     tension_only: bool = False):
     """The model's trajectory from the release (time origin at t0), for ``values``.
 
     Parameters
@@ -193,6 +194,8 @@ def simulate_release(problem: Problem, values: dict, duration: float | None = No
         Parameter name -> value (SI); the rest from ``problem``.
     duration : float, optional
         Span simulated [s] (default: up to the last sample).
+    tension_only : bool
+        Sample only the time and the tension (:func:`simulate_fast`; the same values).
 
     Returns
     -------
@@ -203,13 +206,14 @@ def simulate_release(problem: Problem, values: dict, duration: float | None = No
     t0 = values.get("t0", problem.t0)
     # the trajectory depends on the physical parameters and t0 only: a fit's Jacobian column
     # of the string mode (f_s, ζ_s) asks again for the trajectory it has just had
-    key = (tuple((k, values[k]) for k in PHYSICAL if k in values), t0, duration)
+    key = (tuple((k, values[k]) for k in PHYSICAL if k in values), t0, duration, tension_only)
     last = _last_release
     if last is not None and last[0] is problem and last[1] == key:
         return last[2]
     ym = analytic_model(problem, values)
     dur = (problem.t_end - t0 if duration is None else duration) + 2.0 * problem.model.dt
-    out = ym, simulate_fast(ym, max(dur, 2.0 * problem.model.dt), dt=problem.model.dt)
+    out = ym, simulate_fast(ym, max(dur, 2.0 * problem.model.dt), dt=problem.model.dt,
+                            tension_only=tension_only)
     _last_release = (problem, key, out)
     return out
 
@@ -233,10 +237,12 @@ def predict(problem: Problem, values: dict) -> list[np.ndarray]:
         One array per channel, same length as its samples [m or N].
     """
     t0 = values.get("t0", problem.t0)
-    ym, tr = simulate_release(problem, values)
+    force_only = all(c.name not in ("x", "y") for c in problem.channels)    # no geometry needed
+    ym, tr = simulate_release(problem, values, tension_only=force_only)
     p = ym.params
-    rel_y = tr.centre[:, 1] - tr.x[:, 3]
-    rel_x = tr.centre[:, 0] - tr.x[:, 2]
+    if not force_only:
+        rel_y = tr.centre[:, 1] - tr.x[:, 3]
+        rel_x = tr.centre[:, 0] - tr.x[:, 2]
     out = []
     for c in problem.channels:
         tau = c.t - t0

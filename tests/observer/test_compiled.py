@@ -76,6 +76,20 @@ def test_whole_run_equals_python_rk4(overrides):
     assert (tr.status, tr.reason) == (py.status, py.reason)
 
 
+@pytest.mark.parametrize("overrides", [[], ["hand.mode=force"], ["model.theta_s=transition"]])
+def test_tension_only_run_is_the_full_runs_tension_and_events(overrides):
+    """simulate_fast(tension_only=True), the drop fit's force model, samples the same times and
+    tensions bit for bit as the full recording, and has every event and the status."""
+    _, _, fm = models(*overrides)
+    full, light = simulate_fast(fm, 3.2, dt=2e-3), simulate_fast(fm, 3.2, dt=2e-3, tension_only=True)
+    assert light.x is None and light.centre is None and light.phase is None
+    assert np.array_equal(light.t, full.t) and np.array_equal(light.tension, full.tension)
+    assert len(full.bottoms) >= 3
+    for kind in ("bottoms", "apexes", "switches"):
+        assert getattr(light, kind) == getattr(full, kind)
+    assert (light.status, light.reason) == (full.status, full.reason)
+
+
 def test_coupling_is_irrelevant_with_theta_s_held():
     """exact vs paper spin coupling differ only through θ̇_s, which is 0 with θ_s held."""
     _, _, exact = models()
