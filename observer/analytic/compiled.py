@@ -181,7 +181,7 @@ class FastModel:
         """The state after the reset at a phase boundary (:meth:`YoyoModel.switch_velocity`):
         x just before it, θ set to ``theta_new`` just after."""
         out = np.empty(8)
-        kn._switch_velocity(self.P, _state(x), float(theta_new), out)
+        kn.switch_velocity(self.P, _state(x), float(theta_new), out)
         return out
 
     @property

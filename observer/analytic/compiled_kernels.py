@@ -26,7 +26,7 @@ __all__ = ["P_M", "P_MT", "P_J", "P_JS", "P_E", "P_C", "P_G", "P_R", "P_RS", "P_
            "P_SMOOTH", "P_KC", "P_SWING", "P_SIZE", "EV_SWITCH", "EV_BOTTOM", "EV_APEX", "EV_STOP",
            "EV_EDGE", "EV_TICK", "EV_WIDTH",
            "SAMPLE_WIDTH", "ST_OK", "ST_REWOUND_RIGHT", "ST_REWOUND_LEFT", "ST_DEAD", "ST_FULL",
-           "phase_index", "accel", "run_tick", "run_zoh", "run_replay", "run_simulate"]
+           "phase_index", "accel", "switch_velocity", "run_tick", "run_zoh", "run_replay", "run_simulate"]
 
 # -- packed parameters (float64 vector P) --------------------------------------------------------
 P_M, P_MT, P_J, P_JS, P_E, P_C, P_G = 0, 1, 2, 3, 4, 5, 6
@@ -338,6 +338,13 @@ def _switch_velocity(P, xb, theta_new, out):
             out[4] = r1 if abs(r1 - out[4]) <= abs(r2 - out[4]) else r2
         return
     _switch_velocity_held(P, xb, theta_new, out)
+
+
+@_jit
+def switch_velocity(P, xb, theta_new, out):
+    """:func:`_switch_velocity` for a Python caller (the observer's saltation matrices): out =
+    the state after the reset at a phase boundary, xb the state just before it."""
+    _switch_velocity(P, xb, theta_new, out)
 
 
 @_jit
