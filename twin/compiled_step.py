@@ -96,56 +96,55 @@ def _pointer(typingctx, address):
     return types.voidptr(address), codegen
 
 
-def _compile():
-    path = _library()
-    if path is None:
-        return None
-    binding.load_library_permanently(path)
-    # void mj_step(const mjModel*, mjData*): two pointers, passed as integers of their width
-    mj_step = types.ExternalFunction("mj_step", types.void(types.intp, types.intp))
-    clear = njit(cache=True)(steps_clear_of_events)
-    pointer = _pointer
+# The kernel is a module-level function, its callees module globals: numba keys a cached closure
+# by its cells' pickles, and a dispatcher's pickle differs from process to process, so a closure
+# here was compiled again (and a new cache entry written) by every process (~3 s each).
+_LIBRARY = _library()
+if _LIBRARY is not None:
+    binding.load_library_permanently(_LIBRARY)
+#: void mj_step(const mjModel*, mjData*): two pointers, passed as integers of their width
+_MJ_STEP = types.ExternalFunction("mj_step", types.void(types.intp, types.intp))
+_clear = njit(cache=True)(steps_clear_of_events)
 
-    @njit(cache=True)
-    def batches(ia, fa, n, transition):
-        # MjData's arrays, viewed in place (two arguments dispatch ~1 µs faster than nine)
-        q = carray(pointer(ia[I_QPOS]), ia[I_NQ], np.float64)
-        v = carray(pointer(ia[I_QVEL]), ia[I_NV], np.float64)
-        ctrl = carray(pointer(ia[I_CTRL]), ia[I_NU], np.float64)
-        qfrc = carray(pointer(ia[I_QFRC]), ia[I_NV], np.float64)
-        warning = carray(pointer(ia[I_WARN]), 2 * ia[I_NWARN] - 1, np.int32)   # {lastinfo, number}
-        m_addr, d_addr = ia[I_M], ia[I_D]
-        qs, qp, vs, vp = ia[I_QS], ia[I_QP], ia[I_VS], ia[I_VP]
-        q_lever, u_fric, v_twist, q_tilt = ia[I_LEVER], ia[I_FRIC], ia[I_TWIST], ia[I_TILT]
-        dt, c, e0, e1, e2 = fa[F_DT], fa[F_C], fa[F_E0], fa[F_E1], fa[F_E2]
-        twist, tilt_limit = fa[F_TWIST], fa[F_TILT]
-        remaining = n
-        while remaining > 0:
-            th0 = q[qs] + q[qp]
-            thd0 = v[vs] + v[vp]
-            k = clear(th0, thd0, e0, e1, e2, remaining, dt, c)
-            lever = q[q_lever]
-            ctrl[u_fric] = lever                  # spin friction -e R(θ) θ̇: ctrl = R
-            if twist != 0.0:
-                qfrc[v_twist] = twist * lever * thd0
-            for _ in range(k):
-                mj_step(m_addr, d_addr)
-            remaining -= k
-            th1 = q[qs] + q[qp]
-            thd1 = v[vs] + v[vp]
-            lo, hi = (th0, th1) if th0 < th1 else (th1, th0)
-            if transition or (lo < e2 and hi >= e0) or ((thd0 > 0.0) != (thd1 > 0.0) and thd0 != 0.0):
-                o = F_OUT
-                fa[o], fa[o + 1], fa[o + 2], fa[o + 3], fa[o + 4] = th0, th1, thd0, thd1, k
-                return remaining              # the event logic is Python's: back after it
-        for i in range(ia[I_NWARN]):
-            if warning[2 * i] != 0:
-                return WARNED
-        if q_tilt >= 0 and not -tilt_limit <= q[q_tilt] <= tilt_limit:
-            return TILTED
-        return DONE
 
-    return batches
+@njit(cache=True)
+def _batches(ia, fa, n, transition):
+    # MjData's arrays, viewed in place (two arguments dispatch ~1 µs faster than nine)
+    q = carray(_pointer(ia[I_QPOS]), ia[I_NQ], np.float64)
+    v = carray(_pointer(ia[I_QVEL]), ia[I_NV], np.float64)
+    ctrl = carray(_pointer(ia[I_CTRL]), ia[I_NU], np.float64)
+    qfrc = carray(_pointer(ia[I_QFRC]), ia[I_NV], np.float64)
+    warning = carray(_pointer(ia[I_WARN]), 2 * ia[I_NWARN] - 1, np.int32)   # {lastinfo, number}
+    m_addr, d_addr = ia[I_M], ia[I_D]
+    qs, qp, vs, vp = ia[I_QS], ia[I_QP], ia[I_VS], ia[I_VP]
+    q_lever, u_fric, v_twist, q_tilt = ia[I_LEVER], ia[I_FRIC], ia[I_TWIST], ia[I_TILT]
+    dt, c, e0, e1, e2 = fa[F_DT], fa[F_C], fa[F_E0], fa[F_E1], fa[F_E2]
+    twist, tilt_limit = fa[F_TWIST], fa[F_TILT]
+    remaining = n
+    while remaining > 0:
+        th0 = q[qs] + q[qp]
+        thd0 = v[vs] + v[vp]
+        k = _clear(th0, thd0, e0, e1, e2, remaining, dt, c)
+        lever = q[q_lever]
+        ctrl[u_fric] = lever                  # spin friction -e R(θ) θ̇: ctrl = R
+        if twist != 0.0:
+            qfrc[v_twist] = twist * lever * thd0
+        for _ in range(k):
+            _MJ_STEP(m_addr, d_addr)
+        remaining -= k
+        th1 = q[qs] + q[qp]
+        thd1 = v[vs] + v[vp]
+        lo, hi = (th0, th1) if th0 < th1 else (th1, th0)
+        if transition or (lo < e2 and hi >= e0) or ((thd0 > 0.0) != (thd1 > 0.0) and thd0 != 0.0):
+            o = F_OUT
+            fa[o], fa[o + 1], fa[o + 2], fa[o + 3], fa[o + 4] = th0, th1, thd0, thd1, k
+            return remaining              # the event logic is Python's: back after it
+    for i in range(ia[I_NWARN]):
+        if warning[2 * i] != 0:
+            return WARNED
+    if q_tilt >= 0 and not -tilt_limit <= q[q_tilt] <= tilt_limit:
+        return TILTED
+    return DONE
 
 
 def kernel_buffers(model: mujoco.MjModel, data: mujoco.MjData, indices) -> tuple[np.ndarray, np.ndarray]:
@@ -161,5 +160,5 @@ def kernel_buffers(model: mujoco.MjModel, data: mujoco.MjData, indices) -> tuple
 
 
 #: the compiled loop (None where the C library is not found): see the module docstring
-step_batches = _compile()
+step_batches = _batches if _LIBRARY is not None else None
 AVAILABLE = step_batches is not None

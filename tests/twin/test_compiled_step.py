@@ -77,3 +77,23 @@ def test_a_tilt_over_raises_from_the_compiled_loop():
     p.data.qpos[q_tilt] = 0.6                                 # beyond TILT_LIMIT = 0.5
     with pytest.raises(PlantError, match="tilt"):
         p.step(4)
+
+
+def test_a_new_process_loads_the_kernel_from_the_cache():
+    """The kernel is compiled once, not by every process: a second fresh process steps the plant
+    with the kernel loaded from numba's cache (a hit, no miss). (As a closure, its cache key held
+    a dispatcher's pickle, which differs per process: each process compiled it again, ~3 s, and
+    wrote one more cache file.)"""
+    import subprocess
+    import sys
+
+    code = ("from yoyo.config import load_config\n"
+            "from yoyo.twin import compiled_step\n"
+            "from yoyo.twin.mujoco_plant import MujocoPlant\n"
+            "p = MujocoPlant(load_config(None)); p.reset(); p.step(4)\n"
+            "s = compiled_step.step_batches.stats\n"
+            "print(sum(s.cache_hits.values()), sum(s.cache_misses.values()))\n")
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+            for _ in range(2)]
+    hits, misses = map(int, runs[1].stdout.split())
+    assert (hits, misses) == (1, 0), runs[1].stdout + runs[1].stderr
