@@ -47,6 +47,9 @@ from yoyo.observer.analytic.trajectory import Trajectory
 __all__ = ["FastModel", "Event", "simulate_fast", "warm_up"]
 
 #: (status, reason) of a run's end status (as in :class:`~yoyo.observer.analytic.trajectory.Trajectory`).
+#: a phase's name in a trajectory's events (Phase(k).name.lower() without the enum's call)
+_PHASE_NAME = {int(p): p.name.lower() for p in Phase}
+
 REASONS = {
     kn.ST_OK: ("ok", ""),
     kn.ST_REWOUND_RIGHT: ("rewound", "the string wound up fully on the right: the yo-yo reached the hand"),
@@ -322,18 +325,15 @@ def simulate_fast(model: FastModel | YoyoModel, duration: float, *, x0=None, t0:
     _, status, ev, tr = kn.run_simulate(P, x, float(t0), float(t0 + duration), float(dt), float(u), n_hint,
                                         not tension_only)
     bottoms, apexes, switches = [], [], []
-    for row in ev:
+    for row in ev.tolist():                  # Python floats: the values of the rows, converted once
         kind = int(row[0])
         if kind == kn.EV_SWITCH:
-            switches.append({"t": float(row[1]), "from": Phase(int(row[2])).name.lower(),
-                             "to": Phase(int(row[3])).name.lower()})
+            switches.append({"t": row[1], "from": _PHASE_NAME[int(row[2])], "to": _PHASE_NAME[int(row[3])]})
         elif kind == kn.EV_BOTTOM and not math.isnan(row[3]):
-            bottoms.append({"t": float(row[1]), "theta_dot": float(row[8]), "tension": float(row[2]),
-                            "peak_tension": float(row[3])})
+            bottoms.append({"t": row[1], "theta_dot": row[8], "tension": row[2], "peak_tension": row[3]})
         elif kind == kn.EV_APEX:
-            apexes.append({"t": float(row[1]), "y": float(row[2]),
-                           "climb": None if math.isnan(row[3]) else float(row[3]), "theta": float(row[4]),
-                           "side": Phase(int(kn.phase_index(P, row[4]))).name.lower()})
+            apexes.append({"t": row[1], "y": row[2], "climb": None if math.isnan(row[3]) else row[3],
+                           "theta": row[4], "side": _PHASE_NAME[int(kn.phase_index(P, row[4]))]})
     st, reason = REASONS[int(status)]
     if tension_only:
         return Trajectory(t=tr[:, 0].copy(), x=None, phase=None, tension=tr[:, 1].copy(), centre=None,
