@@ -98,7 +98,7 @@ def _pointer(typingctx, address):
 
 # The kernel is a module-level function, its callees module globals: numba keys a cached closure
 # by its cells' pickles, and a dispatcher's pickle differs from process to process, so a closure
-# here was compiled again (and a new cache entry written) by every process (~3 s each).
+# here was compiled again (and a new cache entry written) by every process (~1-1.3 s each).
 _LIBRARY = _library()
 if _LIBRARY is not None:
     binding.load_library_permanently(_LIBRARY)

@@ -46,10 +46,10 @@ from yoyo.observer.analytic.trajectory import Trajectory
 
 __all__ = ["FastModel", "Event", "simulate_fast", "warm_up"]
 
-#: (status, reason) of a run's end status (as in :class:`~yoyo.observer.analytic.trajectory.Trajectory`).
 #: a phase's name in a trajectory's events (Phase(k).name.lower() without the enum's call)
 _PHASE_NAME = {int(p): p.name.lower() for p in Phase}
 
+#: (status, reason) of a run's end status (as in :class:`~yoyo.observer.analytic.trajectory.Trajectory`).
 REASONS = {
     kn.ST_OK: ("ok", ""),
     kn.ST_REWOUND_RIGHT: ("rewound", "the string wound up fully on the right: the yo-yo reached the hand"),

@@ -485,6 +485,15 @@ def _sample(P, tr, ntr, t, x, ten):
 
 
 @_jit
+def _sample_tension(tr, ntr, t, ten):
+    """:func:`_sample`'s time and tension only (the drop fit's force model needs no more)."""
+    tr = _grow(tr, ntr)
+    tr[ntr, 0] = t
+    tr[ntr, 1] = ten
+    return tr, ntr + 1
+
+
+@_jit
 def _run(P, xt, kt, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record, grow, full=True):
     """simulate._simulate_rk4 from (t, xt, kt = dx/dt at xt; 8-tuples) to t_end.
 
@@ -569,10 +578,7 @@ def _run(P, xt, kt, t, t_end, dt, u_y, ev, nev, tr, ntr, rs, record, grow, full=
             if full:
                 tr, ntr = _sample(P, tr, ntr, t, xt, ten)
             else:
-                tr = _grow(tr, ntr)
-                tr[ntr, 0] = t
-                tr[ntr, 1] = ten
-                ntr += 1
+                tr, ntr = _sample_tension(tr, ntr, t, ten)
             if phase_index(P, xt[0]) == 1:
                 rs[0] = max(rs[0], ten)
         if xt[0] <= 0.0 and xt[4] <= 0.0:
@@ -662,9 +668,7 @@ def run_simulate(P, x, t, t_end, dt, u_y, n_hint, full=True):
     if full:
         tr, ntr = _sample(P, tr, 0, t, xt, ten)
     else:
-        tr[0, 0] = t
-        tr[0, 1] = ten
-        ntr = 1
+        tr, ntr = _sample_tension(tr, 0, t, ten)
     rs = np.array([-np.inf, np.nan, -1.0])
     if phase_index(P, xt[0]) == 1:
         rs[0] = ten

@@ -82,8 +82,8 @@ def saltation(model: YoyoModel, t: float, x_minus, boundary: float, direction: f
 
     ``reset(x)`` (the state after the switch from the 8-vector x just before it) and
     ``field(x, phase)`` (dx/dt) are the Python model's by default; the observer's propagator
-    passes its compiled model's, which give the same floats (``tests/observer/test_propagator.py``)
-    at ~1/20 of the cost."""
+    passes its compiled model's, which give the same floats (``tests/observer/test_propagator.py``):
+    a saltation matrix in ~33 µs instead of ~120 µs."""
     if reset is None:
         def reset(x):
             return model.switch_velocity(t, x, boundary + direction * 1e-12)

@@ -276,7 +276,7 @@ class Propagator:
 
         On the compiled model, with the Python model's own friction (the one S was always made
         with: an on-line estimate changes only the compiled model's), which gives the floats of
-        the Python model's reset and vector field at ~1/20 of the cost."""
+        the Python model's reset and vector field (~33 µs a switch instead of ~120 µs)."""
         fast = self.fast
         e_now, fast.friction = fast.friction, self.e0
         try:
