@@ -36,6 +36,7 @@ import mujoco
 import numpy as np
 
 from yoyo.config import Config
+from yoyo.observer.analytic.compiled import entry_point
 from yoyo.observer.analytic.dynamics import Phase, Spool
 from yoyo.observer.analytic.events import EventRecorder
 from yoyo.twin import compiled_step
@@ -154,6 +155,8 @@ class MujocoPlant:
         self._ia, self._fa = compiled_step.kernel_buffers(m, self.data, (
             self._q_spin, self._q_pivot, self._v_spin, self._v_pivot, self._q_lever, self._u_fric,
             self._v_twist or 0, -1 if self._q_tilt is None else self._q_tilt))
+        self._batches = None if not compiled_step.AVAILABLE else \
+            entry_point(compiled_step.step_batches, self._ia, self._fa, 0, False)
         self.reset()
 
     # -- state ----------------------------------------------------------------------------------
@@ -360,7 +363,7 @@ class MujocoPlant:
         operations as :meth:`step_python`, in the same order."""
         if not compiled_step.AVAILABLE:
             return self.step_python(n)
-        ia, fa, batches = self._ia, self._fa, compiled_step.step_batches
+        ia, fa, batches = self._ia, self._fa, self._batches
         t_start = self.data.time
         remaining = n
         while True:

@@ -44,7 +44,7 @@ from yoyo.observer.analytic import compiled_kernels as kn
 from yoyo.observer.analytic.dynamics import STATE_NAMES, Phase, YoyoModel
 from yoyo.observer.analytic.trajectory import Trajectory
 
-__all__ = ["FastModel", "Event", "simulate_fast", "warm_up"]
+__all__ = ["FastModel", "Event", "simulate_fast", "warm_up", "entry_point"]
 
 #: a phase's name in a trajectory's events (Phase(k).name.lower() without the enum's call)
 _PHASE_NAME = {int(p): p.name.lower() for p in Phase}
@@ -103,6 +103,20 @@ class Event(NamedTuple):
 
 
 _F64 = np.dtype(np.float64)
+
+
+def entry_point(kernel, *args):
+    """``kernel``'s compiled function for the types of ``args`` (compiled, or loaded from the
+    cache, now), to be called directly with arguments of exactly those types.
+
+    For a call per control tick: the numba dispatcher matches the arguments' types on every call,
+    ~1 µs of a kernel with eight arguments (``run_tick``: 1.7 µs with no step to take, 0.64 µs
+    called here), and the compiled function's wrapper still unboxes them. It does not check
+    them: an array of another dtype, shape or layout than those of ``args`` is read wrongly, so
+    the callers pass only their own buffers."""
+    from numba import typeof
+
+    return kernel.compile(tuple(typeof(a) for a in args))
 
 
 def _state(x, copy: bool = False) -> np.ndarray:
@@ -165,6 +179,9 @@ class FastModel:
         self._ev = np.empty((32, kn.EV_WIDTH))   # per-tick event buffer (drained when full)
         self._rs = np.empty(3)
         self._k = np.empty(8)
+        # the per-tick kernels without the dispatcher (x: a float64 array of 8, like _k)
+        self._run_tick = entry_point(kn.run_tick, self.P, self._k, 0.0, 0.0, 0.0, 0.0, self._ev, self._rs)
+        self._accel = entry_point(kn.accel, self.P, self._k, -1, 0.0, self._k)
 
     @property
     def spool(self):
@@ -204,7 +221,7 @@ class FastModel:
     def tension_unchecked(self, x: np.ndarray, u_y: float) -> float:
         """:meth:`tension` for a caller that owns ``x`` (a float64 array of 8) and passes a float
         (the observer's propagator, once per tick)."""
-        return float(kn.accel(self.P, x, -1, u_y, self._k))
+        return float(self._accel(self.P, x, -1, u_y, self._k))
 
     def advance(self, x: np.ndarray, t0: float, t1: float, u_y: float = 0.0,
                 dt: float | None = None) -> tuple[Event, ...]:
@@ -231,7 +248,7 @@ class FastModel:
         propagator, once per tick): no checks of the arguments."""
         events: tuple[Event, ...] = ()
         while True:
-            t, nev, status = kn.run_tick(self.P, x, t, t1, dt, u_y, self._ev, self._rs)
+            t, nev, status = self._run_tick(self.P, x, t, t1, dt, u_y, self._ev, self._rs)
             if nev:
                 events += _events(self._ev[:nev], self.P)
             if status != kn.ST_FULL:
