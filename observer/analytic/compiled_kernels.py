@@ -7,7 +7,7 @@ Events come back as rows [kind (``EV_*``), t, a1, a2, x0..x7] of a float64 array
 samples as rows [t, x0..x7, tension, phase, centre x, centre y]; a run ends with a status ``ST_*``.
 Units: SI (s, rad, m, kg, N).
 
-Entry points (called from Python): :func:`phase_index`, :func:`accel`, :func:`run_tick`,
+Entry points (called from Python): :func:`phase_index`, :func:`accel`, :func:`jacobian`, :func:`run_tick`,
 :func:`run_zoh` and :func:`run_simulate`. Every kernel of the propagator is in this one file on
 purpose: numba's cache (``cache=True``, next to this file in ``__pycache__``) is invalidated only by
 a change of the file a kernel is defined in, and a kernel carries compiled copies of the kernels it
@@ -26,7 +26,8 @@ __all__ = ["P_M", "P_MT", "P_J", "P_JS", "P_E", "P_C", "P_G", "P_R", "P_RS", "P_
            "P_SMOOTH", "P_KC", "P_SWING", "P_SIZE", "EV_SWITCH", "EV_BOTTOM", "EV_APEX", "EV_STOP",
            "EV_EDGE", "EV_TICK", "EV_WIDTH",
            "SAMPLE_WIDTH", "ST_OK", "ST_REWOUND_RIGHT", "ST_REWOUND_LEFT", "ST_DEAD", "ST_FULL",
-           "phase_index", "accel", "switch_velocity", "run_tick", "run_zoh", "run_replay", "run_simulate"]
+           "phase_index", "accel", "jacobian", "switch_velocity", "run_tick", "run_zoh", "run_replay",
+           "run_simulate"]
 
 # -- packed parameters (float64 vector P) --------------------------------------------------------
 P_M, P_MT, P_J, P_JS, P_E, P_C, P_G = 0, 1, 2, 3, 4, 5, 6
@@ -234,6 +235,24 @@ def accel(P, x, phase, u_y, out):
     k, ten = _f_call(P, _tup(x), phase, u_y)
     _store(out, k)
     return ten
+
+
+@_jit
+def jacobian(P, x, phase, u_y, idx, A):
+    """Propagator.jacobian's central differences, in one call: A[r, j] = ∂f_idx[r] / ∂x_idx[j] at
+    x (array) with the phase pinned, into the top-left n x n block of A (n = len(idx)); the same
+    steps, operations and order as the Python loop over :func:`accel`."""
+    n = idx.shape[0]
+    for j in range(n):
+        i = idx[j]
+        h = 1e-6 * max(1.0, abs(x[i]))
+        xp, xm = x.copy(), x.copy()
+        xp[i] += h
+        xm[i] -= h
+        fp = _f_call(P, _tup(xp), phase, u_y)[0]
+        fm = _f_call(P, _tup(xm), phase, u_y)[0]
+        for r in range(n):
+            A[r, j] = (fp[idx[r]] - fm[idx[r]]) / (2 * h)
 
 
 @_jit

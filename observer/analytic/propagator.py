@@ -168,14 +168,9 @@ class Propagator:
             fm = self.fast.deriv(x, self.u, phase)
             self.fast.friction = e
             A[:n, n] = (fp[idx] - fm[idx]) / (2 * h) * self.e0       # per unit of ρ
-        for j, i in enumerate(idx):
-            h = 1e-6 * max(1.0, abs(x[i]))
-            xp, xm = x.copy(), x.copy()
-            xp[i] += h
-            xm[i] -= h
-            fp = self.fast.deriv(xp, self.u, phase)
-            fm = self.fast.deriv(xm, self.u, phase)
-            A[:n, j] = (fp[idx] - fm[idx]) / (2 * h)
+        # the state columns in one compiled call: ~8x fewer Python calls than a loop over deriv,
+        # the same floats (tests/observer/test_propagator.py)
+        kn.jacobian(self.fast.P, np.ascontiguousarray(x, dtype=float), int(phase), float(self.u), idx, A)
         return A
 
     def restart(self) -> None:

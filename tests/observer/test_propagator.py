@@ -191,3 +191,39 @@ def test_the_saltation_on_the_compiled_model_is_the_python_models(overrides):
             S_fast = real(t, list(x), boundary, direction, before, after, u, np.eye(len(S_py)))
             assert np.array_equal(S_py, S_fast)
     assert prop.fast.friction == 1.3 * m.params.e   # restored
+
+
+def _jacobian_loop(prop, x, phase):
+    """The central differences one deriv call at a time (the Python form the kernel replaced)."""
+    idx, n = prop.idx, prop.idx.size
+    A = np.empty((n, n))
+    for j, i in enumerate(idx):
+        h = 1e-6 * max(1.0, abs(x[i]))
+        xp, xm = x.copy(), x.copy()
+        xp[i] += h
+        xm[i] -= h
+        fp = prop.fast.deriv(xp, prop.u, phase)
+        fm = prop.fast.deriv(xm, prop.u, phase)
+        A[:n, j] = (fp[idx] - fm[idx]) / (2 * h)
+    return A
+
+
+@pytest.mark.parametrize("overrides", [["model.theta_s=held", "hand.mode=force"],
+                                       ["model.theta_s=held", "hand.mode=fixed"],
+                                       ["hand.mode=force", "model.theta_s=transition"]])
+def test_the_compiled_jacobian_is_the_loop_over_the_vector_field(overrides):
+    """Propagator.jacobian (one compiled call) against the loop over FastModel.deriv it replaced:
+    the same bits, at states along 1.5 s of the yo-yo (the fall, the transition, the climb)
+    with a pull held, in each phase they are in."""
+    cfg = load_config(overrides=overrides)
+    m = YoyoModel(cfg.model_params, cfg.model, cfg.hand)
+    prop = Propagator(m, partition=0.01, x0=m.initial_state())
+    prop.u = 0.37
+    phases = set()
+    for k in range(60):
+        prop.advance(0.025 * (k + 1))
+        x = prop.x.copy()
+        phase = m.spool.phase(x[0])
+        phases.add(phase)
+        assert np.array_equal(prop.jacobian(x), _jacobian_loop(prop, x, phase))
+    assert len(phases) == 3                      # every phase was met
