@@ -218,16 +218,13 @@ class Propagator:
         self.A_node = self._defer_jacobian(x)
         self.t_edge = t + self.partition
 
-    def advance_ticks(self, t_ends: list[float], us: list[float], on_ticks) -> None:
-        """:meth:`advance` to ``t_ends[i]`` with ``u = us[i]`` for each i in turn; the ticks reached
-        on the way, all but the last, go to ``on_ticks(ts, xs, us_next)`` in runs: the times and
-        states reached (x arrays the caller may keep, not to be written) and the inputs held from
-        each (``us[i + 1]``). A run ends where a piece edge or a phase switch comes between two
-        ticks, so that Φ, A and the piece are the same for every tick of it; ``on_ticks`` must
-        hold the last of its inputs (set :attr:`u`). The same values, factors and order as those
-        calls one by one (``tests/observer/test_propagator.py``), with the RK4 steps of all of
-        them in one compiled call: the ILO's replay of the ~70 ticks since a late-detected bottom
-        (issue 20), whose records the observer then makes in one go."""
+    def advance_ticks(self, t_ends: list[float], us: list[float], on_tick) -> None:
+        """:meth:`advance` to ``t_ends[i]`` with ``u = us[i]`` for each i in turn; after each but
+        the last, ``on_tick(t, x, us[i + 1])`` with the time and state reached (x an array the
+        caller may keep, not to be written), which must hold that next input (set :attr:`u`).
+        The same values, factors and order as those calls one by one
+        (``tests/observer/test_propagator.py``), with the RK4 steps of all of them in one
+        compiled call: the ILO's replay of the ~70 ticks since a late-detected bottom (issue 20)."""
         fast = self.fast
         log = fast.replay_unchecked(self.x.copy(), self.t, np.array(t_ends), np.array(us),
                                     self.t_edge, self.partition, fast.dt)
@@ -236,25 +233,22 @@ class Propagator:
             for i, t in enumerate(t_ends):
                 self.advance(t)
                 if i < last:
-                    on_ticks([self.t], [self.x.copy()], [us[i + 1]])
+                    on_tick(self.t, self.x.copy(), us[i + 1])
             return
+        i = 0
+        xs = log[:, 4:]
         times = log[:, 1].tolist()
-        xs = list(log[:, 4:])
-        start = done = 0                       # the next row; the ticks met so far
-        for j in np.flatnonzero(log[:, 0] != kn.EV_TICK).tolist() + [len(times)]:
-            n = min(j - start, last - done)    # the ticks of rows start..j-1 to hand over
-            if n > 0:
-                on_ticks(times[start:start + n], xs[start:start + n], us[done + 1:done + 1 + n])
-            done += j - start
-            if j == len(times):
-                break
-            if log[j, 0] == kn.EV_EDGE:
+        for j, kind in enumerate(log[:, 0].tolist()):
+            if kind == kn.EV_TICK:
+                if i < last:
+                    on_tick(times[j], xs[j], us[i + 1])
+                i += 1
+            elif kind == kn.EV_EDGE:
                 self.t = times[j]
                 self._next_piece(self.t, xs[j])
-            elif log[j, 0] == kn.EV_SWITCH:
+            elif kind == kn.EV_SWITCH:
                 self._switch(fast.event(log[j]))
-            start = j + 1
-        self.t = times[-1]
+        self.t = float(log[-1, 1])
         self.x[:] = log[-1, 4:]
 
     def _switch(self, ev) -> None:

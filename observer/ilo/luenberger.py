@@ -248,20 +248,13 @@ class ImpulsiveLuenbergerObserver:
         self._record(p.t, p.x.copy(), u)
 
     def _record(self, t: float, x: np.ndarray, u: float) -> None:
-        """Record the tick at (t, x) (x kept as it is) and hold u from now on."""
+        """Record the tick at (t, x) (x kept as it is) and hold u from now on; the replay's
+        ticks come here directly (:meth:`Propagator.advance_ticks`)."""
         p = self.prop
         # Φ and A are replaced, never modified in place, by the propagator: references suffice
         self.history.append(_new_tuple(_Tick, (t, x, u, p.Phi_node, p.A_node, p.t_piece, p.t_edge,
                                                self._seg)))
         p.u = u
-
-    def _record_ticks(self, ts: list[float], xs: list[np.ndarray], us: list[float]) -> None:
-        """:meth:`_record` for each (t, x, u) of a run of the replay's ticks, which share Φ, A
-        and the piece (:meth:`Propagator.advance_ticks`)."""
-        p = self.prop
-        rest = (p.Phi_node, p.A_node, p.t_piece, p.t_edge, self._seg)
-        self.history.extend([_new_tuple(_Tick, (t, x, u) + rest) for t, x, u in zip(ts, xs, us)])
-        p.u = us[-1]
 
     def step(self, t_next: float, u: float) -> None:
         """Advance the virtual yo-yo to ``t_next`` with the pull ``u`` [N] held; compute one of
@@ -371,7 +364,7 @@ class ImpulsiveLuenbergerObserver:
         self.updates.append(upd)
         # the ticks since t_event, with their inputs (one compiled call for their RK4 steps)
         self.prop.advance_ticks([tick.t for tick in replay] + [t_now],
-                                [self.prop.u] + [tick.u for tick in replay], self._record_ticks)
+                                [self.prop.u] + [tick.u for tick in replay], self._record)
         return upd
 
     def _output(self, zb: np.ndarray, theta_measured: float | None, peak_tension: float | None,

@@ -101,12 +101,12 @@ def _one_by_one(prop, t_ends, us, seen):
 
 
 def _in_one_call(prop, t_ends, us, seen):
-    def on_ticks(ts, xs, us_next):
-        seen.extend((t, x.copy(), prop.Phi_node, prop.t_piece, prop.t_edge) for t, x in zip(ts, xs))
-        prop.u = us_next[-1]
+    def on_tick(t, x, u):
+        seen.append((t, x.copy(), prop.Phi_node, prop.t_piece, prop.t_edge))
+        prop.u = u
 
     prop.u = us[0]
-    prop.advance_ticks(t_ends, us, on_ticks)
+    prop.advance_ticks(t_ends, us, on_tick)
 
 
 @pytest.mark.parametrize("theta_s", ["held", "transition"])
