@@ -71,9 +71,7 @@ changes five things; the measurements behind each are in docs/controller.md:
 4. **Signed energy loop** (``xi=deficit``, ``pid_form=positional``): ξ_k = (E_d − E_k)/E_d and
    α = α0 + K_p ξ_k + K_i Σξ_j (+ K_d Δξ/Δt), with no integration while α is clamped at 1.
    V ≥ 0 loses the sign, so with ξ = V α can only grow; with the signed deficit the integral
-   finds the α that balances the losses. With ``startup=hold`` the surplus of the first bottoms,
-   before the energy has come down to E_d, is not integrated: it is the throw's energy decaying,
-   not an error of α, and integrating it left α below the balance on a slow yo-yo (docs/limits.md).
+   finds the α that balances the losses.
 5. **E_d = E_d_ratio × the energy at the first bottom**: the first bottom's energy is that of a
    fall from the fully wound state, so holding it means climbing back into the hand, and a
    biased virtual energy regulates the real yo-yo higher than meant.
@@ -153,8 +151,6 @@ class EnergyController:
         self._t_release: float | None = None
         self._f_release = 0.0
         self._done = False
-        self._hold = c.startup == "hold"
-        self._reached = False
 
     def _shaped_force(self, theta_v: float, thd: float, t: float, onset: bool) -> float:
         """The shaped law: sign × α × bracket(|θ̇|) × a smooth fade (see the module docstring)."""
@@ -277,12 +273,7 @@ class EnergyController:
         V = 0.5 * (E - self.E_d) ** 2
         xi = min((self.E_d - E) / self.E_d, c.deficit_limit) if self._deficit else V
         dxi = xi - c.xi_target
-        # startup=hold: a surplus before the energy first came down to E_d is the throw's, not
-        # a control error, and is not integrated
-        integrated = not (self._hold and xi < 0.0 and not self._reached)
-        if integrated:
-            self._reached = True
-            self._sum_dxi += dxi
+        self._sum_dxi += dxi
         deriv = 0.0
         if self._prev_dxi is not None and t > self._prev_t:
             deriv = (dxi - self._prev_dxi) / (t - self._prev_t)
@@ -292,7 +283,7 @@ class EnergyController:
             alpha = c.alpha0 + self._acc
         else:
             alpha = c.alpha0 + term
-        if integrated and alpha < 1.0 and dxi < 0.0 and not self._incremental:
+        if alpha < 1.0 and dxi < 0.0 and not self._incremental:
             self._sum_dxi -= dxi            # anti-windup: no integration while clamped at 1
         self.alpha = max(1.0, alpha)
         self._prev_dxi, self._prev_t = dxi, t

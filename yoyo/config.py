@@ -491,10 +491,6 @@ class ControlConfig:
                                   "xi=deficit: the deficit is clipped at this before the PI "
                                   "(after missed bottoms a large deficit winds alpha up and pumps "
                                   "the yo-yo faster than the observer follows) [-]")
-    startup: str = _check(_choice("integrate", "hold"), "integrate",
-                          "xi=deficit: integrate the throw's surplus too (integrate), or not until "
-                          "the energy first reaches E_d (hold: the surplus is the throw, not a "
-                          "control error)")
     E_d_ratio: float = _check(_range(0.0, 2.0, lo_open=True), 0.65,
                               "with control.E_d null: E_d = this x the energy at the first bottom")
 

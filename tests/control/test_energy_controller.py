@@ -323,27 +323,3 @@ def test_shaped_energy_gate_fades_out_once_E_reaches_E_d():
     no_gate = shaped(E_d=0.02, release_trigger="sensor", energy_gate=False)
     assert no_gate.force(THB - 5.0, 30.0, RIGHT, t=1.01) < 0.0
     assert no_gate.force(THB - 4.0, 32.0, RIGHT, t=1.06) < 0.0
-
-
-def test_startup_hold_does_not_integrate_the_throws_surplus():
-    """control.startup=hold: while the energy has not yet come down to E_d (the throw's
-    surplus, a negative deficit) α is α0 plus the proportional term only; from the first bottom
-    at or below E_d on, every deficit is integrated, a surplus too. With `integrate` the surplus
-    is integrated from the first bottom (the law above)."""
-    def controller(startup):
-        return EnergyController(ControlConfig(E_d=0.04, alpha0=100.0, kp=300.0, ki=100.0, kd=0.0,
-                                              startup=startup), P)
-
-    def speed(deficit):                                  # θ̇ with E = (1 - deficit) E_d
-        return math.sqrt(2 * 0.04 * (1.0 - deficit) / P.J)
-
-    hold, plain = controller("hold"), controller("integrate")
-    for k, deficit in enumerate((-0.2, -0.1, -0.05)):    # the surplus decaying
-        hold.on_bottom(0.5 + k, speed(deficit))
-        plain.on_bottom(0.5 + k, speed(deficit))
-        assert hold.alpha == pytest.approx(100.0 + 300.0 * deficit)
-    assert plain.alpha == pytest.approx(100.0 + 300.0 * -0.05 + 100.0 * (-0.2 - 0.1 - 0.05))
-    hold.on_bottom(4.0, speed(0.02))                     # E_d reached: integrating from here
-    assert hold.alpha == pytest.approx(100.0 + 300.0 * 0.02 + 100.0 * 0.02)
-    hold.on_bottom(5.0, speed(-0.03))                    # a surplus after it is integrated
-    assert hold.alpha == pytest.approx(100.0 + 300.0 * -0.03 + 100.0 * (0.02 - 0.03))
