@@ -34,7 +34,9 @@ MAX_SPREAD = 0.04      # climb spread after the 10th bottom [-]
 
 def criteria(result: dict) -> dict:
     """``max_error`` after the 10th bottom, ``missing`` (bottoms after it without an estimate),
-    ``spread``, ``met``."""
+    ``spread``, ``met``; and, reported beside the criteria, ``energy_level``: the median of the
+    controller's E / E_d - 1 over the bottoms after the 10th (a controller that settles away from
+    its target, e.g. on its proportional term alone, climbs steadily and meets the spread)."""
     late = result["bottoms"][10:]
     errs = [abs(b["theta_dot_error"]) for b in late if b.get("theta_dot_error") is not None]
     missing = len(late) - len(errs)
@@ -42,7 +44,9 @@ def criteria(result: dict) -> dict:
     worst = max(errs) if errs else None
     met = (result["status"] == "ok" and worst is not None and worst < MAX_ERROR and missing == 0
            and spread is not None and spread <= MAX_SPREAD)
-    return {"max_error": worst, "missing": missing, "spread": spread, "met": met}
+    levels = sorted(b["E"] / b["E_d"] - 1.0 for b in late if b.get("E") is not None and b.get("E_d"))
+    level = levels[len(levels) // 2] if levels else None
+    return {"max_error": worst, "missing": missing, "spread": spread, "met": met, "energy_level": level}
 
 
 def run_case(case: str, duration: float) -> dict:
@@ -71,11 +75,11 @@ def format_row(row: dict) -> str:
         believed = f"{cal['status']} ({cal['reason']})"
     return (f"| `{row['case'] or '(none)'}` | {row['status']} | {row['bounces']} | "
             f"{_pct(row['max_error'])} | {row['missing']} | {_pct(row['spread'])} | "
-            f"{'MET' if row['met'] else 'NOT MET'} | {believed} |")
+            f"{_pct(row.get('energy_level'))} | {'MET' if row['met'] else 'NOT MET'} | {believed} |")
 
 
-HEADER = ("| set | status | bounces | max θ̇ error after 10th | no est. | spread after 10th | criteria | "
-          "calibration |\n|---|---|---|---|---|---|---|---|")
+HEADER = ("| set | status | bounces | max θ̇ error after 10th | no est. | spread after 10th | E / E_d - 1 "
+          "after 10th | criteria | calibration |\n|---|---|---|---|---|---|---|---|---|")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -27,6 +27,16 @@ def test_a_bottom_without_an_estimate_after_the_10th_counts_against_the_run():
     assert not criteria(result([0.0] * 20, status="lost"))["met"]
 
 
+def test_the_energy_level_is_the_median_of_E_over_E_d_after_the_10th_bottom():
+    """Reported beside the criteria, not in them: a run regulated 10% above E_d meets them."""
+    r = result([0.0] * 21)
+    for k, b in enumerate(r["bottoms"]):
+        b["E"], b["E_d"] = (2.0 if k < 10 else 1.1 + 0.01 * (k % 3 - 1)), 1.0
+    c = criteria(r)
+    assert c["met"] and c["energy_level"] == pytest.approx(0.1)
+    assert criteria(result([0.0] * 20))["energy_level"] is None      # no energies recorded
+
+
 def accepted(**rel):
     return {"status": "accepted", "params": {n: {"value": TRUTH[n] * (1 + rel.get(n, 0.0))}
                                              for n in ("m", "r", "J")}}
