@@ -151,13 +151,17 @@ class MujocoPlant:
         #: :class:`yoyo.twin.diagnostics.energy_budget.WobbleAudit` books the remap's energy jump with it
         self.switch_hook = None
         self.sensor = ForceSensor(cfg)
-        # the compiled loop's buffers (MjData's addresses stay valid for its lifetime)
-        self._ia, self._fa = compiled_step.kernel_buffers(m, self.data, (
+        self._bind_kernel()
+        self.reset()
+
+    def _bind_kernel(self) -> None:
+        """The compiled loop's buffers (MjData's addresses stay valid for its lifetime) and its
+        compiled function for them (:func:`~yoyo.observer.analytic.compiled.entry_point`)."""
+        self._ia, self._fa = compiled_step.kernel_buffers(self.model, self.data, (
             self._q_spin, self._q_pivot, self._v_spin, self._v_pivot, self._q_lever, self._u_fric,
             self._v_twist or 0, -1 if self._q_tilt is None else self._q_tilt))
         self._batches = None if not compiled_step.AVAILABLE else \
             entry_point(compiled_step.step_batches, self._ia, self._fa, 0, False)
-        self.reset()
 
     # -- state ----------------------------------------------------------------------------------
 
