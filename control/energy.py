@@ -71,7 +71,11 @@ changes five things; the measurements behind each are in docs/controller.md:
 4. **Signed energy loop** (``xi=deficit``, ``pid_form=positional``): ξ_k = (E_d − E_k)/E_d and
    α = α0 + K_p ξ_k + K_i Σξ_j (+ K_d Δξ/Δt), with no integration while α is clamped at 1.
    V ≥ 0 loses the sign, so with ξ = V α can only grow; with the signed deficit the integral
-   finds the α that balances the losses.
+   finds the α that balances the losses. It also integrates the throw's surplus while it decays
+   (the first bottom has E_d / E_d_ratio): on TABLE II's yo-yo that lands α near its balance,
+   on a slow one below it (docs/limits.md). ``startup=fit`` fits the decay's half cycles,
+   E_k - E_k-1 = w α_k-1 - c E_k-1, and at the first bottom at or below E_d sets the integral so
+   that α = c E_d / w, from :data:`FIT_MIN` half cycles of decay on (fewer: as ``integrate``).
 5. **E_d = E_d_ratio × the energy at the first bottom**: the first bottom's energy is that of a
    fall from the fully wound state, so holding it means climbing back into the hand, and a
    biased virtual energy regulates the real yo-yo higher than meant.
@@ -88,10 +92,16 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from yoyo.config import ControlConfig, YoyoParams
 from yoyo.observer.analytic.dynamics import Phase
 
-__all__ = ["EnergyController"]
+__all__ = ["EnergyController", "FIT_MIN"]
+
+#: ``startup=fit``: the fewest half cycles of the decay its fit is believed from (three, on the
+#: fast-decaying yo-yos of the truth runs, put α at twice its balance: docs/limits.md)
+FIT_MIN = 5
 
 
 class EnergyController:
@@ -151,6 +161,8 @@ class EnergyController:
         self._t_release: float | None = None
         self._f_release = 0.0
         self._done = False
+        # startup=fit: (E before, α, E after) of each half cycle of the throw's decay
+        self._fit = [] if c.startup == "fit" and self._deficit and not self._incremental else None
 
     def _shaped_force(self, theta_v: float, thd: float, t: float, onset: bool) -> float:
         """The shaped law: sign × α × bracket(|θ̇|) × a smooth fade (see the module docstring)."""
@@ -247,6 +259,29 @@ class EnergyController:
             return 0.0
         return self._limit(self._sign * self.alpha * self.fall_bracket(thd))
 
+    def _fit_startup(self, E: float, xi: float) -> float | None:
+        """``startup=fit``: the α that balances the losses at E_d by the throw's decay, at the
+        first bottom at or below E_d (None before it, and after it for good).
+
+        Each half cycle of the decay gives E_k - E_k-1 = w α_k-1 - c E_k-1 (the push's work, the
+        losses; α_k-1 the value set at the bottom before); a least-squares fit of w and c over at
+        least :data:`FIT_MIN` of them gives α* = c E_d / w. With fewer (a fast decay), a fit that
+        is not positive, or no integral term, the PI goes on as it is."""
+        c = self.cfg
+        if self.history:                     # the last bottom's energy and the α set there
+            self._fit.append((self.history[-1]["E"], self.history[-1]["alpha"], E))
+        if xi < 0.0:
+            return None
+        pairs, self._fit = self._fit, None
+        if len(pairs) < FIT_MIN or c.ki <= 0.0:
+            return None
+        a = np.array([[alpha, -e0] for e0, alpha, _ in pairs])
+        b = np.array([e1 - e0 for e0, _, e1 in pairs])
+        (w, loss), *_ = np.linalg.lstsq(a, b, rcond=None)
+        if not (w > 0.0 and loss > 0.0 and math.isfinite(w) and math.isfinite(loss)):
+            return None
+        return float(loss * self.E_d / w)
+
     def energy(self, theta_dot_v: float) -> float:
         """E = J θ̇_v² / 2 [J]."""
         return self._half_J * theta_dot_v * theta_dot_v
@@ -273,10 +308,13 @@ class EnergyController:
         V = 0.5 * (E - self.E_d) ** 2
         xi = min((self.E_d - E) / self.E_d, c.deficit_limit) if self._deficit else V
         dxi = xi - c.xi_target
-        self._sum_dxi += dxi
         deriv = 0.0
         if self._prev_dxi is not None and t > self._prev_t:
             deriv = (dxi - self._prev_dxi) / (t - self._prev_t)
+        self._sum_dxi += dxi
+        fitted = self._fit_startup(E, xi) if self._fit is not None else None
+        if fitted is not None:               # the integral that puts α at the fitted balance now
+            self._sum_dxi = (fitted - c.alpha0 - c.kp * dxi - c.kd * deriv) / c.ki
         term = c.kp * dxi + c.kd * deriv + c.ki * self._sum_dxi
         if self._incremental:
             self._acc += term
@@ -288,5 +326,7 @@ class EnergyController:
         self.alpha = max(1.0, alpha)
         self._prev_dxi, self._prev_t = dxi, t
         out = {"t": t, "V": V, "xi": xi, "alpha": self.alpha, "E": E, "E_d": self.E_d}
+        if fitted is not None:
+            out["alpha_fitted"] = fitted
         self.history.append(out)
         return out

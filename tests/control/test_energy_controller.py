@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from yoyo.config import ControlConfig, YoyoParams, load_config
-from yoyo.control.energy import EnergyController
+from yoyo.control.energy import FIT_MIN, EnergyController
 from yoyo.observer.analytic.dynamics import Phase, YoyoModel
 from yoyo.observer.analytic.trajectory import rk4_advance
 
@@ -323,3 +323,33 @@ def test_shaped_energy_gate_fades_out_once_E_reaches_E_d():
     no_gate = shaped(E_d=0.02, release_trigger="sensor", energy_gate=False)
     assert no_gate.force(THB - 5.0, 30.0, RIGHT, t=1.01) < 0.0
     assert no_gate.force(THB - 4.0, 32.0, RIGHT, t=1.06) < 0.0
+
+
+def test_startup_fit_sets_alpha_to_the_balance_the_decay_implies():
+    """control.startup=fit: bottoms of a decay made by hand from E_k - E_k-1 = w α_k-1 -
+    c E_k-1 with known w and c (α_k-1 the controller's own); at the first bottom at or below
+    E_d, α is c E_d / w, the balance of that law at E_d; a decay of fewer than FIT_MIN half
+    cycles leaves the PI as it is (integrate)."""
+    def decay(startup, w, c_loss, E0):
+        ctl = EnergyController(ControlConfig(E_d=0.04, alpha0=100.0, kp=300.0, ki=100.0, kd=0.0,
+                                             startup=startup), P)
+        E, t = E0, 0.5
+        while True:
+            out = ctl.on_bottom(t, math.sqrt(2.0 * E / P.J))
+            if E <= 0.04:
+                return ctl, out
+            E = E + w * ctl.alpha - c_loss * E
+            t += 1.0
+
+    slow = dict(w=2e-5, c_loss=0.05, E0=0.07)
+    ctl, out = decay("fit", **slow)
+    assert len(ctl.history) > FIT_MIN                    # the decay gave the fit its half cycles
+    assert ctl.alpha == pytest.approx(0.05 * 0.04 / 2e-5, rel=1e-9)
+    assert out["alpha_fitted"] == pytest.approx(ctl.alpha, rel=1e-12)
+    plain, _ = decay("integrate", **slow)
+    assert abs(plain.alpha - ctl.alpha) > 1.0            # the integral alone lands elsewhere
+    fast = dict(w=2e-5, c_loss=0.3, E0=0.06)             # a decay of fewer half cycles
+    ctl, out = decay("fit", **fast)
+    plain, _ = decay("integrate", **fast)
+    assert len(ctl.history) <= FIT_MIN and "alpha_fitted" not in out
+    assert ctl.alpha == plain.alpha
