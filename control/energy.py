@@ -161,8 +161,8 @@ class EnergyController:
         self._t_release: float | None = None
         self._f_release = 0.0
         self._done = False
-        # startup=fit: (E before, α, E after) of each half cycle of the throw's decay
-        self._fit = [] if c.startup == "fit" and self._deficit and not self._incremental else None
+        # startup=fit: until the first bottom at or below E_d (the fit's data is self.history)
+        self._fit_pending = c.startup == "fit" and self._deficit and not self._incremental
 
     def _shaped_force(self, theta_v: float, thd: float, t: float, onset: bool) -> float:
         """The shaped law: sign × α × bracket(|θ̇|) × a smooth fade (see the module docstring)."""
@@ -268,15 +268,15 @@ class EnergyController:
         least :data:`FIT_MIN` of them gives α* = c E_d / w. With fewer (a fast decay), a fit that
         is not positive, or no integral term, the PI goes on as it is."""
         c = self.cfg
-        if self.history:                     # the last bottom's energy and the α set there
-            self._fit.append((self.history[-1]["E"], self.history[-1]["alpha"], E))
         if xi < 0.0:
             return None
-        pairs, self._fit = self._fit, None
-        if len(pairs) < FIT_MIN or c.ki <= 0.0:
+        self._fit_pending = False
+        # every bottom before this one is the decay's: its energy, and the α set there for the next
+        energies = [h["E"] for h in self.history] + [E]
+        if len(self.history) < FIT_MIN or c.ki <= 0.0:
             return None
-        a = np.array([[alpha, -e0] for e0, alpha, _ in pairs])
-        b = np.array([e1 - e0 for e0, _, e1 in pairs])
+        a = np.array([[h["alpha"], -h["E"]] for h in self.history])
+        b = np.diff(energies)
         (w, loss), *_ = np.linalg.lstsq(a, b, rcond=None)
         if not (w > 0.0 and loss > 0.0 and math.isfinite(w) and math.isfinite(loss)):
             return None
@@ -312,7 +312,7 @@ class EnergyController:
         if self._prev_dxi is not None and t > self._prev_t:
             deriv = (dxi - self._prev_dxi) / (t - self._prev_t)
         self._sum_dxi += dxi
-        fitted = self._fit_startup(E, xi) if self._fit is not None else None
+        fitted = self._fit_startup(E, xi) if self._fit_pending else None
         if fitted is not None:               # the integral that puts α at the fitted balance now
             self._sum_dxi = (fitted - c.alpha0 - c.kp * dxi - c.kd * deriv) / c.ki
         term = c.kp * dxi + c.kd * deriv + c.ki * self._sum_dxi
