@@ -259,24 +259,29 @@ class EnergyController:
             return 0.0
         return self._limit(self._sign * self.alpha * self.fall_bracket(thd))
 
-    def _fit_startup(self, E: float, xi: float) -> float | None:
+    def _fit_startup(self, E: float, xi: float, single: bool) -> float | None:
         """``startup=fit``: the α that balances the losses at E_d by the throw's decay, at the
         first bottom at or below E_d (None before it, and after it for good).
 
         Each half cycle of the decay gives E_k - E_k-1 = w α_k-1 - c E_k-1 (the push's work, the
         losses; α_k-1 the value set at the bottom before); a least-squares fit of w and c over at
-        least :data:`FIT_MIN` of them gives α* = c E_d / w. With fewer (a fast decay), a fit that
-        is not positive, or no integral term, the PI goes on as it is."""
+        least :data:`FIT_MIN` of them gives α* = c E_d / w. Only the pairs whose later bottom was
+        ``single`` (one half cycle on, corrected) are half cycles: across a missed bottom the
+        difference is two pushes' work and two half cycles' losses, after a re-synchronisation
+        the energy before is not the same yo-yo's. With fewer (a fast decay), a fit that is not
+        positive, or no integral term, the PI goes on as it is."""
         c = self.cfg
         if xi < 0.0:
             return None
         self._fit_pending = False
-        # every bottom before this one is the decay's: its energy, and the α set there for the next
-        energies = [h["E"] for h in self.history] + [E]
-        if len(self.history) < FIT_MIN or c.ki <= 0.0:
+        # every bottom before this one is the decay's: its energy, and the α set there for the next;
+        # a pair is a half cycle when the later bottom of it was single
+        later = self.history[1:] + [{"E": E, "single": single}]
+        rows = [(h, k) for h, k in zip(self.history, later) if k["single"]]
+        if len(rows) < FIT_MIN or c.ki <= 0.0:
             return None
-        a = np.array([[h["alpha"], -h["E"]] for h in self.history])
-        b = np.diff(energies)
+        a = np.array([[h["alpha"], -h["E"]] for h, _ in rows])
+        b = np.array([k["E"] - h["E"] for h, k in rows])
         (w, loss), *_ = np.linalg.lstsq(a, b, rcond=None)
         if not (w > 0.0 and loss > 0.0 and math.isfinite(w) and math.isfinite(loss)):
             return None
@@ -286,7 +291,7 @@ class EnergyController:
         """E = J θ̇_v² / 2 [J]."""
         return self._half_J * theta_dot_v * theta_dot_v
 
-    def on_bottom(self, t: float, theta_dot_v: float) -> dict:
+    def on_bottom(self, t: float, theta_dot_v: float, single: bool = True) -> dict:
         r"""Update :math:`\xi_k` and :math:`\alpha` at a bottom event (Eq. 25).
 
         Parameters
@@ -295,6 +300,9 @@ class EnergyController:
             Time of the bottom [s].
         theta_dot_v : float
             Virtual spin rate at the bottom (the observer's, after its correction) [rad/s].
+        single : bool
+            The bottom came one half cycle after the last accepted one (none missed) and was
+            corrected, not re-synchronised: ``startup=fit`` fits only such half cycles.
 
         Returns
         -------
@@ -312,7 +320,7 @@ class EnergyController:
         if self._prev_dxi is not None and t > self._prev_t:
             deriv = (dxi - self._prev_dxi) / (t - self._prev_t)
         self._sum_dxi += dxi
-        fitted = self._fit_startup(E, xi) if self._fit_pending else None
+        fitted = self._fit_startup(E, xi, single) if self._fit_pending else None
         if fitted is not None:               # the integral that puts α at the fitted balance now
             self._sum_dxi = (fitted - c.alpha0 - c.kp * dxi - c.kd * deriv) / c.ki
         term = c.kp * dxi + c.kd * deriv + c.ki * self._sum_dxi
@@ -328,5 +336,5 @@ class EnergyController:
         out = {"t": t, "V": V, "xi": xi, "alpha": self.alpha, "E": E, "E_d": self.E_d}
         if fitted is not None:
             out["alpha_fitted"] = fitted
-        self.history.append(out)
+        self.history.append({**out, "single": single})
         return out

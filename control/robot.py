@@ -160,10 +160,11 @@ class Robot:
                     "paired": mev is not None,
                     "model_event_t": None if mev is None else mev["t"]})
         if upd.status != "rejected":
-            rec.update(self.controller.on_bottom(ev["t"], upd.theta_dot_after))
+            single = upd.status == "corrected" and upd.missed == 0
+            rec.update(self.controller.on_bottom(ev["t"], upd.theta_dot_after, single))
             self.last_event_t = ev["t"]
             if self.online is not None:
-                self._reidentify(ev["t"], upd.status == "corrected" and upd.missed == 0)
+                self._reidentify(ev["t"], single)
         return rec
 
     def _reidentify(self, t: float, single: bool) -> None:

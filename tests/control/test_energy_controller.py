@@ -353,3 +353,29 @@ def test_startup_fit_sets_alpha_to_the_balance_the_decay_implies():
     plain, _ = decay("integrate", **fast)
     assert len(ctl.history) <= FIT_MIN and "alpha_fitted" not in out
     assert ctl.alpha == plain.alpha
+
+
+def test_startup_fit_leaves_out_the_pairs_across_a_missed_bottom():
+    """A bottom reported not ``single`` (one or more missed before it) ends a pair of two half
+    cycles, two pushes' work and two half cycles' losses: the fit leaves that pair out and
+    still finds c E_d / w exactly from the others, where taking it as one half cycle would not."""
+    w, c_loss, E_d = 2e-5, 0.05, 0.04
+
+    def decay(missed_is_reported):
+        ctl = EnergyController(ControlConfig(E_d=E_d, alpha0=100.0, kp=300.0, ki=100.0, kd=0.0,
+                                             startup="fit"), P)
+        E, t, single, k = 0.07, 0.5, True, 0
+        while True:
+            out = ctl.on_bottom(t, math.sqrt(2.0 * E / P.J), single or not missed_is_reported)
+            if E <= E_d:
+                return ctl, out
+            E, t, single, k = E + w * ctl.alpha - c_loss * E, t + 1.0, True, k + 1
+            if k == 3:                          # the 4th bottom is missed: two half cycles
+                E, t, single = E + w * ctl.alpha - c_loss * E, t + 1.0, False
+
+    ctl, out = decay(missed_is_reported=True)
+    assert sum(not h["single"] for h in ctl.history) == 1
+    assert len(ctl.history) - 1 >= FIT_MIN              # enough half cycles without that pair
+    assert ctl.alpha == pytest.approx(c_loss * E_d / w, rel=1e-9)
+    blind, _ = decay(missed_is_reported=False)          # the same bottoms, the pair taken as one
+    assert abs(blind.alpha - c_loss * E_d / w) > 1.0
