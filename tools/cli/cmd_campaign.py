@@ -7,7 +7,9 @@
 - ``yoyo campaign report DIR --out REPORT_DIR [--only KEY=VALUE]``: ``report.md`` and PNG plots
   (of one value of a grid factor, with ``--only``);
 - ``yoyo campaign replay DIR SCENARIO_ID [--rrd PATH]``: re-run one scenario with a Rerun
-  recording and check its metrics against the stored row.
+  recording and check its metrics against the stored row;
+- ``yoyo campaign compare DIR_A DIR_B [--only KEY=VALUE]``: two runs of one spec (two robots on
+  the same draws and seeds), scenario by scenario: McNemar's exact test on the discordant pairs.
 
 Every one takes ``--json PATH``. ``--config`` / ``--set`` apply to ``run`` only: they give the
 config the spec's ``base`` applies to (part of every scenario's id).
@@ -23,9 +25,10 @@ from pathlib import Path
 
 from yoyo.config import Config
 
-HELP = "stress campaigns: many closed-loop runs over mismatch and faults (run/status/export/report/replay)"
+HELP = ("stress campaigns: many closed-loop runs over mismatch and faults "
+        "(run/status/export/report/replay/compare)")
 
-_ACTIONS = ("run", "status", "export", "report", "replay")
+_ACTIONS = ("run", "status", "export", "report", "replay", "compare")
 
 
 def _common(p) -> None:
@@ -85,7 +88,14 @@ def add_arguments(p) -> None:
     from yoyo.tools.viewer.rerun_sink import add_arguments as add_rerun_arguments
 
     add_rerun_arguments(rp)
-    for q in (r, s, e, rep, rp):
+    cmp = sub.add_parser("compare", help="two runs of one spec, scenario by scenario (McNemar)",
+                         description="Pair the scenarios of two runs of one spec (the same draws and "
+                                     "seeds, other bases or code) and test the difference.")
+    cmp.add_argument("dir", metavar="DIR_A")
+    cmp.add_argument("dir_b", metavar="DIR_B")
+    cmp.add_argument("--only", action="append", default=[], metavar="KEY=VALUE",
+                     help="only the scenarios with this value of a grid factor (repeatable)")
+    for q in (r, s, e, rep, rp, cmp):
         _common(q)
 
 
@@ -110,7 +120,7 @@ def run(args, cfg: Config) -> dict:
     if action != "run" and (args.config or args.overrides):
         raise _usage(f"yoyo campaign {action}: --config/--set apply to `yoyo campaign run` only")
     return {"run": _run, "status": _status, "export": _export, "report": _report,
-            "replay": _replay}[action](args)
+            "replay": _replay, "compare": _compare}[action](args)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -188,17 +198,23 @@ def _report(args) -> dict:
     out = Path(args.out)
     if str(out.parent) and not out.parent.is_dir():
         raise _usage(f"--out {out}: directory {out.parent} does not exist")
-    only = {}
-    for item in args.only:
-        key, sep, value = item.partition("=")
-        if not sep or not key or not value:
-            raise _usage(f"--only {item}: expected KEY=VALUE, e.g. observer.calibration=none")
-        only[key.strip()] = value.strip()
+    only = _only(args.only)
     with _open(args.dir) as store:
         try:
             return write_report(store, out, worst=args.worst, only=only)
         except SelectionError as exc:
             raise _usage(str(exc)) from None
+
+
+def _only(items: list[str]) -> dict[str, str]:
+    """``--only KEY=VALUE`` items as {key: value}."""
+    only = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key or not value:
+            raise _usage(f"--only {item}: expected KEY=VALUE, e.g. observer.calibration=none")
+        only[key.strip()] = value.strip()
+    return only
 
 
 def _replay(args) -> dict:
@@ -207,3 +223,18 @@ def _replay(args) -> dict:
     with _open(args.dir) as store:
         res = replay(store, args.scenario_id, args)
     return res
+
+
+def _compare(args) -> dict:
+    from yoyo.tools.campaign.compare import CompareError, compare, summary_lines
+    from yoyo.tools.campaign.store import SelectionError
+
+    only = _only(args.only)
+    with _open(args.dir) as a, _open(args.dir_b) as b:
+        try:
+            res = compare(a, b, only)
+        except (CompareError, SelectionError) as exc:
+            raise _usage(f"yoyo campaign compare {args.dir} {args.dir_b}: {exc}") from None
+    for line in summary_lines(res):
+        print(line)
+    return {**res, "A": args.dir, "B": args.dir_b}
