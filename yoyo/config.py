@@ -491,11 +491,11 @@ class ControlConfig:
                                   "xi=deficit: the deficit is clipped at this before the PI "
                                   "(after missed bottoms a large deficit winds alpha up and pumps "
                                   "the yo-yo faster than the observer follows) [-]")
-    startup: str = _check(_choice("integrate", "fit"), "integrate",
-                          "xi=deficit: the PI as it is from the first bottom (integrate), or, at the "
-                          "first bottom at or below E_d, its integral set to the alpha that a fit of "
-                          "the throw's decay says balances the losses at E_d (fit; from 5 half "
-                          "cycles of decay, else as integrate)")
+    startup: str = _check(_choice("integrate", "fit"), "fit",
+                          "xi=deficit: at the first bottom at or below E_d, the PI's integral set to "
+                          "the alpha that a fit of the throw's decay says balances the losses at E_d "
+                          "(fit; from 5 half cycles of decay, a pair across a missed bottom left out, "
+                          "else as integrate), or the PI as it is from the first bottom (integrate)")
     E_d_ratio: float = _check(_range(0.0, 2.0, lo_open=True), 0.65,
                               "with control.E_d null: E_d = this x the energy at the first bottom")
 

@@ -120,15 +120,12 @@ def test_observer_recovers_after_three_missed_bottoms():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "not met on this code at seed 0 (issue 19's changes moved every bottom: the hand servo's "
-    "believed weight, the drop fit's J guess): one bottom after two missed in a row is 5.96% off; "
-    "seeds 1-3 give 1.9%, 1.5%, 2.1% (docs/robustness.md, 'Not met yet')"))
 def test_blind_trick_survives_30_percent_missed_bottoms():
     """Issue 11's acceptance for missed bottoms, as `yoyo run --duration 120 --set
     faults.missed_bottoms=0.3` runs it (default config, seed 0, full plant): status ok and
     |θ̇ error| < 3% at every bottom after the 10th, the issue's threshold for faults. One run
-    ~60 s; seeds 1-7 are in the README's robustness section."""
+    ~60 s. Met again since control.startup=fit is the default (max 2.10%; with integrate 5.96%,
+    one bottom after two missed in a row); seeds 1-7 give 1.15-1.92% (docs/robustness.md)."""
     cfg = load_config(overrides=["faults.missed_bottoms=0.3"])
     res = ClosedLoop.from_config(cfg, "mujoco").run(120.0).to_json()
     assert res["status"] == "ok", res["reason"]
