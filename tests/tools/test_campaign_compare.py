@@ -70,7 +70,7 @@ def test_pairs_are_matched_by_scenario_and_only_discordant_ones_count(tmp_path):
     b = [ok, ("lost", 0.7), ("lost", 0.6), ok, ok, ok, ("lost", 0.8),
          ("ok", 0.02), ("ok", 0.02), ("ok", 0.02), ("ok", 0.02), None]
     da = _store(tmp_path, "a", a)
-    db = _store(tmp_path, "b", b, ["control.startup=fit"])
+    db = _store(tmp_path, "b", b, ["control.kp=250"])
     with Store.open(da) as sa, Store.open(db) as sb:
         res = compare(sa, sb)
     assert res["n"] == 11
@@ -78,7 +78,7 @@ def test_pairs_are_matched_by_scenario_and_only_discordant_ones_count(tmp_path):
     assert [d["idx"] for d in res["A_only"]] == [1, 2] and [d["idx"] for d in res["B_only"]] == [3]
     assert res["A_only"][0]["other"] == "observer lost"
     assert res["mcnemar_p"] == pytest.approx(_binomial_two_sided(2, 3))
-    assert res["differ"] == {"control.startup": ["integrate", "fit"]}
+    assert res["differ"] == {"control.kp": [300.0, 250.0]}
     err = res["error"]          # ok in both: 0, 4, 5, 7, 8, 9, 10; B worse in four of them
     assert err["n"] == 7 and err["median_A"] == pytest.approx(0.01)
     assert err["median_B"] == pytest.approx(0.02)
