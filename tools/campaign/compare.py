@@ -72,6 +72,12 @@ def _errors(pairs: list[tuple[dict, dict]]) -> dict:
             "median_B_minus_A": float(np.median(d)), "wilcoxon_p": p}
 
 
+def _one_sided(done_x: dict[int, dict], done_y: dict[int, dict], common: list[int]) -> list[dict]:
+    """The pairs ok in x and not in y: their idx, id and y's loss class (or status)."""
+    return [{"idx": i, "id": done_x[i]["id"], "other": done_y[i]["loss_class"] or done_y[i]["status"]}
+            for i in common if done_x[i]["status"] == "ok" and done_y[i]["status"] != "ok"]
+
+
 def compare(store_a: Store, store_b: Store, only: dict[str, str] | None = None) -> dict:
     """Pair the scenarios of two runs of one plan and compare their outcomes.
 
@@ -99,13 +105,7 @@ def compare(store_a: Store, store_b: Store, only: dict[str, str] | None = None) 
     if not common:
         raise CompareError("no scenario is done in both campaigns")
     pairs = [(done_a[i], done_b[i]) for i in common]
-
-    def one_sided(x: str, y: str) -> list[dict]:
-        return [{"idx": i, "id": rows[x]["id"], "other": rows[y]["loss_class"] or rows[y]["status"]}
-                for i, rows in ((i, {"A": ra, "B": rb}) for i, (ra, rb) in zip(common, pairs))
-                if rows[x]["status"] == "ok" and rows[y]["status"] != "ok"]
-
-    a_only, b_only = one_sided("A", "B"), one_sided("B", "A")
+    a_only, b_only = _one_sided(done_a, done_b, common), _one_sided(done_b, done_a, common)
     meta_a, meta_b = store_a.meta(), store_b.meta()
     return {"name": meta_a["name"], "n": len(common), "only": only,
             "ok_A": sum(ra["status"] == "ok" for ra, _ in pairs),
