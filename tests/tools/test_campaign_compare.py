@@ -85,7 +85,8 @@ def test_pairs_are_matched_by_scenario_and_only_discordant_ones_count(tmp_path):
     assert err["wilcoxon_p"] < 0.2                        # 4 of 7 worse, none better
     with Store.open(da) as sa, Store.open(db) as sb:      # one half of the grid
         half = compare(sa, sb, {"detector.median": "true"})
-    assert half["n"] + compare(Store.open(da), Store.open(db), {"detector.median": "false"})["n"] == 11
+        other = compare(sa, sb, {"detector.median": "false"})
+    assert half["n"] + other["n"] == 11
 
 
 def test_the_cli_prints_the_test_and_refuses_other_plans_in_one_line(tmp_path, capsys):

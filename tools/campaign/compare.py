@@ -37,19 +37,18 @@ def mcnemar_p(a_only: int, b_only: int) -> float:
     return 1.0 if n == 0 else float(binomtest(a_only, n, 0.5).pvalue)
 
 
-def _plan(store: Store) -> dict[int, tuple]:
-    """{idx: (seed, overrides JSON)} of a campaign's scenarios."""
-    return {idx: (seed, ov) for idx, seed, ov in
-            store.conn.execute("SELECT idx, seed, overrides FROM scenarios")}
+def _scenarios(store: Store) -> dict[str, tuple[int, int, str]]:
+    """{id: (idx, seed, overrides JSON)} of a campaign's scenarios (its plan)."""
+    return {sid: (idx, seed, ov) for sid, idx, seed, ov in
+            store.conn.execute("SELECT id, idx, seed, overrides FROM scenarios")}
 
 
-def _done(store: Store, only: dict[str, str]) -> dict[int, dict]:
+def _done(store: Store, plan: dict[str, tuple[int, int, str]], only: dict[str, str]) -> dict[int, dict]:
     """{idx: row} of the scenarios with a stored result (not failed), ``only`` applied."""
     rows = store.rows()
-    plan = {sid: (idx, json.loads(ov)) for sid, idx, ov in
-            store.conn.execute("SELECT id, idx, overrides FROM scenarios")}
     if only:
-        rows = grid_subset(store.meta(), rows, {sid: ov for sid, (_, ov) in plan.items()}, only)
+        rows = grid_subset(store.meta(), rows, {sid: json.loads(ov) for sid, (_, _, ov) in plan.items()},
+                           only)
     return {plan[r["id"]][0]: r for r in rows if r["status"] not in (None, "failed")}
 
 
@@ -64,7 +63,7 @@ def _errors(pairs: list[tuple[dict, dict]]) -> dict:
             if ra["status"] == "ok" and rb["status"] == "ok"
             and ra["theta_dot_error_rms"] is not None and rb["theta_dot_error_rms"] is not None]
     if not both:
-        return {"n": 0, "median_A": None, "median_B": None, "wilcoxon_p": None}
+        return {"n": 0, "median_A": None, "median_B": None, "median_B_minus_A": None, "wilcoxon_p": None}
     ea, eb = np.array(both).T
     d = eb - ea
     p = 1.0 if not np.any(d) else float(wilcoxon(eb, ea).pvalue)
@@ -92,7 +91,8 @@ def compare(store_a: Store, store_b: Store, only: dict[str, str] | None = None) 
         The two are not the same scenarios (seeds and overrides by index), or none is done in both.
     """
     only = only or {}
-    plan_a, plan_b = _plan(store_a), _plan(store_b)
+    scen_a, scen_b = _scenarios(store_a), _scenarios(store_b)
+    plan_a, plan_b = ({idx: (seed, ov) for idx, seed, ov in sc.values()} for sc in (scen_a, scen_b))
     if plan_a.keys() != plan_b.keys():
         raise CompareError(f"not the same plan: {len(plan_a)} and {len(plan_b)} scenarios; compare two "
                            f"runs of one spec")
@@ -100,7 +100,7 @@ def compare(store_a: Store, store_b: Store, only: dict[str, str] | None = None) 
         if plan_a[i] != plan_b[i]:
             raise CompareError(f"not the same plan: scenario {i} has other draws or another seed; "
                                f"compare two runs of one spec")
-    done_a, done_b = _done(store_a, only), _done(store_b, only)
+    done_a, done_b = _done(store_a, scen_a, only), _done(store_b, scen_b, only)
     common = sorted(done_a.keys() & done_b.keys())
     if not common:
         raise CompareError("no scenario is done in both campaigns")
